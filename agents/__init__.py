@@ -1,0 +1,1 @@
+"""agents: online policies, RL training, evaluation against DP, reports and the CLI."""

@@ -1,0 +1,29 @@
+"""The ``exms`` command line: one subcommand per task, heavy imports inside each command."""
+
+from __future__ import annotations
+
+import typer
+
+from agents.cli import dp_cmd, maps_cmd, missions_cmd
+
+app = typer.Typer(
+    name="exms",
+    help="Exergy management of a series hybrid electric truck: maps, missions, DP, policies.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(missions_cmd.app, name="missions")
+app.add_typer(dp_cmd.app, name="dp")
+app.command("maps")(maps_cmd.maps)
+
+
+@app.command("reproduce")
+def reproduce(
+    out: str = typer.Option("reports/paper", "--out", help="Output folder."),
+) -> None:
+    """Reproduce what exists so far of the paper: the genset maps and operating lines."""
+    maps_cmd.maps(out=f"{out}/maps", vehicle=None)
+
+
+def main() -> None:
+    app()

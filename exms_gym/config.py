@@ -1,0 +1,332 @@
+"""Validated, immutable configuration of the vehicle.
+
+A vehicle file (``configs/vehicle/m_atv.yaml``) is a tree of sections whose leaves are
+``{value: ..., source: ...}`` pairs: the value carries its unit in the key name, the source
+says where it comes from. :func:`load_vehicle_config` strips the sources into a flat
+``{key path: source}`` mapping and validates the values with pydantic. Anything a model
+cannot use is refused with :class:`ConfigError`, whose message names the file and the key
+path: an unknown or missing key, a wrong type, or a physically impossible value.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    ValidationError,
+    model_validator,
+)
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+CONFIG_DIR = REPO_ROOT / "configs"
+DEFAULT_VEHICLE = CONFIG_DIR / "vehicle" / "m_atv.yaml"
+
+Fraction = float
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be used; the message names the file and key path."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+def _strictly_increasing(name: str, xs: tuple[float, ...]) -> None:
+    if len(xs) < 2 or any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+        raise ValueError(f"{name} must hold at least two strictly increasing values")
+
+
+class ReferenceConfig(_Section):
+    t0_c: float = Field(ge=-50.0, le=60.0)
+    p0_bar: PositiveFloat
+    mole_fraction_n2: float = Field(gt=0.0, lt=1.0)
+    mole_fraction_o2: float = Field(gt=0.0, lt=1.0)
+    mole_fraction_h2o: float = Field(gt=0.0, lt=1.0)
+    mole_fraction_co2: float = Field(gt=0.0, lt=1.0)
+
+    @model_validator(mode="after")
+    def _fractions(self) -> ReferenceConfig:
+        total = self.mole_fraction_n2 + self.mole_fraction_o2
+        total += self.mole_fraction_h2o + self.mole_fraction_co2
+        if total > 1.0 + 1e-9:
+            raise ValueError(f"reference mole fractions add up to {total:.4f} > 1")
+        return self
+
+    @property
+    def t0_k(self) -> float:
+        return self.t0_c + 273.15
+
+    @property
+    def p0_pa(self) -> float:
+        return self.p0_bar * 1e5
+
+
+class VehicleBodyConfig(_Section):
+    mass_kg: PositiveFloat
+    gravity_m_per_s2: PositiveFloat
+    air_density_kg_per_m3: PositiveFloat
+    wheel_radius_m: PositiveFloat
+    rolling_resistance_coeff: NonNegativeFloat
+    drag_coeff: NonNegativeFloat
+    frontal_area_m2: PositiveFloat
+    gearbox_efficiency: float = Field(gt=0.0, le=1.0)
+    top_speed_kmh: PositiveFloat
+
+
+class MotorConfig(_Section):
+    count: PositiveInt
+    rated_power_w: PositiveFloat
+    max_torque_nm: PositiveFloat
+    max_speed_rpm: PositiveFloat
+    copper_loss_w_per_nm2: NonNegativeFloat
+    iron_loss_w_per_rad_s_1p5: NonNegativeFloat
+    friction_loss_w_per_rad2_s2: NonNegativeFloat
+    thermal_capacity_j_per_k: PositiveFloat
+    heat_transfer_coeff_w_per_k: PositiveFloat
+
+
+class BatteryConfig(_Section):
+    n_series: PositiveInt
+    n_parallel: PositiveInt
+    cell_capacity_ah: PositiveFloat
+    cell_thermal_capacity_j_per_k: PositiveFloat
+    cell_heat_transfer_coeff_w_per_k: PositiveFloat
+    soc_min: float = Field(ge=0.0, le=1.0)
+    soc_max: float = Field(ge=0.0, le=1.0)
+    soc_initial: float = Field(ge=0.0, le=1.0)
+    soc_final_tolerance: float = Field(gt=0.0, lt=0.1)
+    max_discharge_c_rate: PositiveFloat
+    max_charge_c_rate: PositiveFloat
+    electrical_temperature_c: float = Field(ge=-30.0, le=60.0)
+    ocv_model: Literal["chen2020"]
+    stoich_neg_soc0: float = Field(ge=0.0, le=1.0)
+    stoich_neg_soc100: float = Field(ge=0.0, le=1.0)
+    stoich_pos_soc0: float = Field(ge=0.0, le=1.0)
+    stoich_pos_soc100: float = Field(ge=0.0, le=1.0)
+    entropic_coeff_v_per_k: float = Field(ge=-0.01, le=0.01)
+    r0_soc: tuple[float, ...]
+    r0_cell_ohm: tuple[PositiveFloat, ...]
+
+    @model_validator(mode="after")
+    def _window(self) -> BatteryConfig:
+        if not self.soc_min < self.soc_initial < self.soc_max:
+            raise ValueError(
+                f"SOC window must satisfy soc_min < soc_initial < soc_max, got "
+                f"{self.soc_min} < {self.soc_initial} < {self.soc_max}"
+            )
+        _strictly_increasing("r0_soc", self.r0_soc)
+        if len(self.r0_soc) != len(self.r0_cell_ohm):
+            raise ValueError("r0_soc and r0_cell_ohm must have the same length")
+        if self.r0_soc[0] > self.soc_min or self.r0_soc[-1] < self.soc_max:
+            raise ValueError("r0_soc must cover the SOC window [soc_min, soc_max]")
+        return self
+
+    @property
+    def capacity_c(self) -> float:
+        """Pack charge capacity Q_batt = N_P * Q_cell, in coulombs."""
+        return self.n_parallel * self.cell_capacity_ah * 3600.0
+
+    @property
+    def n_cells(self) -> int:
+        return self.n_series * self.n_parallel
+
+
+class GeneratorConfig(_Section):
+    rated_power_w: PositiveFloat
+    nominal_frequency_hz: PositiveFloat
+    nominal_line_voltage_v: PositiveFloat
+    poles: PositiveInt
+    r1_ohm: PositiveFloat
+    r2_ohm: PositiveFloat
+    rc_ohm: PositiveFloat
+    x1_ohm: PositiveFloat
+    x2_ohm: PositiveFloat
+    xm_ohm: PositiveFloat
+    copper_temp_coeff_per_k: NonNegativeFloat
+    friction_coeff_nms: NonNegativeFloat
+    thermal_capacity_j_per_k: PositiveFloat
+    heat_transfer_coeff_w_per_k: PositiveFloat
+    t_max_c: float
+
+    @model_validator(mode="after")
+    def _poles(self) -> GeneratorConfig:
+        if self.poles % 2:
+            raise ValueError(f"poles must be even, got {self.poles}")
+        return self
+
+
+class EngineConfig(_Section):
+    rated_power_w: PositiveFloat
+    n_cylinders: PositiveInt
+    bore_m: PositiveFloat
+    stroke_m: PositiveFloat
+    conrod_m: PositiveFloat
+    compression_ratio: float = Field(gt=1.0)
+    speed_min_rpm: PositiveFloat
+    speed_max_rpm: PositiveFloat
+    full_load_speed_rpm: tuple[PositiveFloat, ...]
+    full_load_torque_nm: tuple[PositiveFloat, ...]
+    willans_speed_rpm: tuple[PositiveFloat, ...]
+    willans_efficiency: tuple[float, ...]
+    fmep_c1_kpa: float
+    fmep_c2_kpa_s: float
+    fmep_c3_kpa_s2_per_m2: float
+    lhv_j_per_kg: PositiveFloat
+    fuel_carbon_atoms: PositiveInt
+    fuel_hydrogen_atoms: PositiveInt
+    volumetric_efficiency: float = Field(gt=0.0, le=1.2)
+    boost_pressure_ratio_max: float = Field(ge=1.0)
+    intake_temp_full_load_k: PositiveFloat
+    constant_volume_fraction: float = Field(ge=0.0, le=1.0)
+    polytropic_compression: float = Field(gt=1.0, lt=1.67)
+    polytropic_expansion: float = Field(gt=1.0, lt=1.67)
+    wall_temp_k: PositiveFloat
+    woschni_scale: PositiveFloat
+
+    @model_validator(mode="after")
+    def _tables(self) -> EngineConfig:
+        if self.speed_max_rpm <= self.speed_min_rpm:
+            raise ValueError("speed_max_rpm must exceed speed_min_rpm")
+        _strictly_increasing("full_load_speed_rpm", self.full_load_speed_rpm)
+        _strictly_increasing("willans_speed_rpm", self.willans_speed_rpm)
+        if len(self.full_load_speed_rpm) != len(self.full_load_torque_nm):
+            raise ValueError("full_load_speed_rpm and full_load_torque_nm differ in length")
+        if len(self.willans_speed_rpm) != len(self.willans_efficiency):
+            raise ValueError("willans_speed_rpm and willans_efficiency differ in length")
+        if any(not 0.0 < e < 1.0 for e in self.willans_efficiency):
+            raise ValueError("willans_efficiency values must lie in (0, 1)")
+        lo, hi = self.full_load_speed_rpm[0], self.full_load_speed_rpm[-1]
+        if lo > self.speed_min_rpm or hi < self.speed_max_rpm:
+            raise ValueError("full_load_speed_rpm must cover [speed_min_rpm, speed_max_rpm]")
+        return self
+
+    @property
+    def displacement_m3(self) -> float:
+        import math
+
+        return self.n_cylinders * math.pi / 4.0 * self.bore_m**2 * self.stroke_m
+
+
+class GensetConfig(_Section):
+    n_node_temperatures: int = Field(ge=2, le=200)
+    p_gen_step_w: PositiveFloat
+    speed_step_rpm: PositiveFloat
+    p_gen_min_w: NonNegativeFloat
+    poly_degree_fuel: int = Field(ge=1, le=20)
+    poly_degree_exergy_destruction: int = Field(ge=1, le=20)
+    poly_degree_heat_exergy: int = Field(ge=1, le=20)
+    paper_rmse_pct_fuel: NonNegativeFloat
+    paper_rmse_pct_exergy_destruction: NonNegativeFloat
+    paper_rmse_pct_heat_exergy: NonNegativeFloat
+
+
+class VehicleConfig(_Section):
+    """The whole vehicle: one section per component, all values validated and frozen."""
+
+    reference: ReferenceConfig
+    vehicle: VehicleBodyConfig
+    motor: MotorConfig
+    battery: BatteryConfig
+    generator: GeneratorConfig
+    engine: EngineConfig
+    genset: GensetConfig
+
+    @model_validator(mode="after")
+    def _cross(self) -> VehicleConfig:
+        if self.generator.t_max_c <= self.reference.t0_c:
+            raise ValueError(
+                f"generator.t_max_c ({self.generator.t_max_c}) must exceed "
+                f"reference.t0_c ({self.reference.t0_c})"
+            )
+        return self
+
+    def digest(self) -> str:
+        """A stable hash of every value, used to key caches of derived data."""
+        text = json.dumps(self.model_dump(mode="json"), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _split_leaves(node: Any, path: str, sources: dict[str, str], file: Path) -> Any:
+    """Replace every ``{value, source}`` leaf by its value, collecting the sources."""
+    if isinstance(node, dict) and set(node) == {"value", "source"}:
+        sources[path] = str(node["source"])
+        return node["value"]
+    if isinstance(node, dict) and "value" in node:
+        extra = sorted(set(node) - {"value", "source"})
+        missing = sorted({"value", "source"} - set(node))
+        raise ConfigError(
+            f"{file}: {path}: a leaf must be {{value, source}}"
+            + (f"; unknown keys {extra}" if extra else "")
+            + (f"; missing {missing}" if missing else "")
+        )
+    if isinstance(node, dict):
+        return {
+            str(k): _split_leaves(v, f"{path}.{k}" if path else str(k), sources, file)
+            for k, v in node.items()
+        }
+    raise ConfigError(f"{file}: {path}: expected a section or a {{value, source}} leaf")
+
+
+def _format_errors(file: Path, err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        if e["type"] == "extra_forbidden":
+            lines.append(f"{file}: {loc}: unknown key")
+        elif e["type"] == "missing":
+            lines.append(f"{file}: {loc}: missing key")
+        else:
+            lines.append(f"{file}: {loc}: {e['msg']} (got {e.get('input')!r})")
+    return "invalid vehicle configuration:\n  " + "\n  ".join(lines)
+
+
+def parse_vehicle_config(
+    data: dict[str, Any], file: Path | str = "<dict>"
+) -> tuple[VehicleConfig, dict[str, str]]:
+    """Validate a vehicle tree of ``{value, source}`` leaves; return config and sources."""
+    file = Path(file)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{file}: the top level must be a mapping of sections")
+    sources: dict[str, str] = {}
+    values = _split_leaves(data, "", sources, file)
+    try:
+        cfg = VehicleConfig.model_validate(values)
+    except ValidationError as err:
+        raise ConfigError(_format_errors(file, err)) from None
+    return cfg, sources
+
+
+_CACHE: dict[Path, tuple[VehicleConfig, dict[str, str]]] = {}
+
+
+def load_vehicle_config_with_sources(
+    path: Path | str | None = None,
+) -> tuple[VehicleConfig, dict[str, str]]:
+    """Load a vehicle file (default: the M-ATV) with its ``{key path: source}`` mapping."""
+    file = Path(path) if path is not None else DEFAULT_VEHICLE
+    file = file.resolve()
+    if file not in _CACHE:
+        if not file.is_file():
+            raise ConfigError(f"{file}: no such vehicle configuration file")
+        try:
+            data = yaml.safe_load(file.read_text())
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{file}: not valid YAML: {err}") from None
+        _CACHE[file] = parse_vehicle_config(data, file)
+    return _CACHE[file]
+
+
+def load_vehicle_config(path: Path | str | None = None) -> VehicleConfig:
+    """Load and validate a vehicle file (default: ``configs/vehicle/m_atv.yaml``)."""
+    return load_vehicle_config_with_sources(path)[0]
