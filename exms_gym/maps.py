@@ -1,0 +1,290 @@
+"""Genset maps: optimal operating lines, tables along them, and polynomial cost fits.
+
+For each objective of the paper — ``fuel`` (Eq. 14), ``exergy_destruction`` (Eq. 15) and
+``heat_exergy`` (Eq. 16) — and for each generator power P_gen on a grid and each of the
+n_T node temperatures between T0 and T_gen,max (§3.5), the optimal operating line
+(Appendix B) picks the engine speed that minimizes that objective's genset running cost
+among the feasible points delivering P_gen. Every metric of the genset is tabulated along
+every line, so that, e.g., the fuel burnt by the heat-exergy strategy can be reported.
+
+The running cost along each line is then approximated, at each node temperature, by a
+polynomial in P_gen (degrees 3, 3 and 10 by default, §3.5; the variable is scaled to
+[-1, 1] for conditioning), and its root-mean-square percentage error is reported next to
+the paper's 2.50 %, 3.66 % and 2.43 %.
+
+Building the maps evaluates the genset over (node temperatures × P_gen × engine speeds);
+the result is cached on disk under ``$EXMS_CACHE_DIR`` (default ``~/.cache/exms``), keyed
+by the hash of the vehicle configuration and of the model source code, so that creating
+an environment or a DP problem loads it instead of rebuilding.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exms_gym.components.genset import Genset
+from exms_gym.config import VehicleConfig, load_vehicle_config
+
+OBJECTIVES: tuple[str, ...] = ("fuel", "exergy_destruction", "heat_exergy")
+#: the column along a line that is each objective's running cost (SI, per second)
+COST_COLUMN = {
+    "fuel": "fuel_kg_s",
+    "exergy_destruction": "x_dest_genset_w",
+    "heat_exergy": "x_heat_genset_w",
+}
+#: unit of each objective's running cost, and its integral
+COST_UNIT = {"fuel": ("kg/s", "kg"), "exergy_destruction": ("W", "J"), "heat_exergy": ("W", "J")}
+
+_MODEL_SOURCES = (
+    "components/thermo.py",
+    "components/engine.py",
+    "components/generator.py",
+    "components/genset.py",
+    "maps.py",
+)
+
+
+def check_objective(objective: str) -> str:
+    if objective not in OBJECTIVES:
+        expected = ", ".join(OBJECTIVES)
+        raise ValueError(f"unknown objective {objective!r}; expected one of {expected}")
+    return objective
+
+
+def model_version() -> str:
+    """A hash of the source code that the maps depend on."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for rel in _MODEL_SOURCES:
+        h.update((root / rel).read_bytes())
+    return h.hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class PolyFit:
+    """Polynomials in x = (P_gen − center)/half_width, one row of coefficients per node."""
+
+    degree: int
+    coeffs: np.ndarray  # [n_T, degree + 1], lowest power first
+    center_w: float
+    half_width_w: float
+    rmse_pct: float
+    paper_rmse_pct: float
+
+
+@dataclass(frozen=True)
+class GensetMaps:
+    """Operating lines of the three objectives over (node temperature, P_gen)."""
+
+    digest: str
+    p_gen_w: np.ndarray  # [K], uniform from p_gen_min_w to p_gen_max_w
+    node_temp_c: np.ndarray  # [n_T], uniform from T0 to T_gen,max
+    p_gen_min_w: float
+    p_gen_max_w: float
+    lines: dict[str, dict[str, np.ndarray]]  # objective -> column -> [n_T, K]
+    fits: dict[str, PolyFit]
+    build_time_s: float
+
+    def line(self, objective: str) -> dict[str, np.ndarray]:
+        return self.lines[check_objective(objective)]
+
+    def cost_table(self, objective: str) -> np.ndarray:
+        """The raw running cost of ``objective`` along its own line, [n_T, K]."""
+        return self.lines[objective][COST_COLUMN[objective]]
+
+    def poly_cost(self, objective: str) -> np.ndarray:
+        """The fitted running cost evaluated on the table grid, [n_T, K]."""
+        fit = self.fits[objective]
+        x = (self.p_gen_w - fit.center_w) / fit.half_width_w
+        return np.stack([np.polynomial.polynomial.polyval(x, c) for c in fit.coeffs])
+
+    # -- persistence -------------------------------------------------------------------
+    def save(self, path: Path) -> None:
+        arrays: dict[str, np.ndarray] = {
+            "p_gen_w": self.p_gen_w,
+            "node_temp_c": self.node_temp_c,
+            "scalars": np.array(
+                [self.p_gen_min_w, self.p_gen_max_w, self.build_time_s], dtype=float
+            ),
+            "digest": np.array(self.digest),
+        }
+        for obj, cols in self.lines.items():
+            for name, arr in cols.items():
+                arrays[f"line::{obj}::{name}"] = arr
+        for obj, fit in self.fits.items():
+            arrays[f"fit::{obj}::coeffs"] = fit.coeffs
+            arrays[f"fit::{obj}::meta"] = np.array(
+                [fit.degree, fit.center_w, fit.half_width_w, fit.rmse_pct, fit.paper_rmse_pct]
+            )
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + f".tmp{os.getpid()}.npz")
+        np.savez(tmp, **arrays)
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> GensetMaps:
+        with np.load(path, allow_pickle=False) as z:
+            lines: dict[str, dict[str, np.ndarray]] = {}
+            fits: dict[str, PolyFit] = {}
+            for key in z.files:
+                if key.startswith("line::"):
+                    _, obj, name = key.split("::")
+                    lines.setdefault(obj, {})[name] = z[key]
+            for obj in OBJECTIVES:
+                meta = z[f"fit::{obj}::meta"]
+                fits[obj] = PolyFit(
+                    degree=int(meta[0]),
+                    coeffs=z[f"fit::{obj}::coeffs"],
+                    center_w=float(meta[1]),
+                    half_width_w=float(meta[2]),
+                    rmse_pct=float(meta[3]),
+                    paper_rmse_pct=float(meta[4]),
+                )
+            p_min, p_max, t_build = (float(v) for v in z["scalars"])
+            return cls(
+                digest=str(z["digest"]),
+                p_gen_w=z["p_gen_w"],
+                node_temp_c=z["node_temp_c"],
+                p_gen_min_w=p_min,
+                p_gen_max_w=p_max,
+                lines=lines,
+                fits=fits,
+                build_time_s=t_build,
+            )
+
+
+def _degrees(cfg: VehicleConfig) -> dict[str, tuple[int, float]]:
+    g = cfg.genset
+    return {
+        "fuel": (g.poly_degree_fuel, g.paper_rmse_pct_fuel),
+        "exergy_destruction": (
+            g.poly_degree_exergy_destruction,
+            g.paper_rmse_pct_exergy_destruction,
+        ),
+        "heat_exergy": (g.poly_degree_heat_exergy, g.paper_rmse_pct_heat_exergy),
+    }
+
+
+def fit_costs(
+    p_gen_w: np.ndarray, cost: np.ndarray, degree: int, paper_rmse_pct: float
+) -> PolyFit:
+    """Least-squares polynomial of ``degree`` in scaled P_gen at each node (rows of ``cost``)."""
+    if degree >= p_gen_w.size:
+        raise ValueError(
+            f"polynomial degree {degree} needs more than {p_gen_w.size} P_gen points; "
+            "refine genset.p_gen_step_w or lower the degree"
+        )
+    center = 0.5 * (p_gen_w[0] + p_gen_w[-1])
+    half = 0.5 * (p_gen_w[-1] - p_gen_w[0])
+    x = (p_gen_w - center) / half
+    coeffs = np.polynomial.polynomial.polyfit(x, cost.T, degree).T  # [n_T, degree+1]
+    approx = np.stack([np.polynomial.polynomial.polyval(x, c) for c in coeffs])
+    if not (approx > 0.0).all():
+        raise RuntimeError(
+            f"the degree-{degree} polynomial fit of a running cost is not positive over the "
+            "whole P_gen range; lower the degree in the genset configuration"
+        )
+    rel = (approx - cost) / cost
+    rmse = float(np.sqrt(np.mean(rel**2)) * 100.0)
+    return PolyFit(degree, coeffs, float(center), float(half), rmse, float(paper_rmse_pct))
+
+
+def build_maps(cfg: VehicleConfig | None = None) -> GensetMaps:
+    """Evaluate the genset and extract the three operating lines and their fits."""
+    cfg = cfg or load_vehicle_config()
+    t_start = time.perf_counter()
+    genset = Genset(cfg)
+    g = cfg.genset
+    t0_c = cfg.reference.t0_c
+    node_temp_c = np.linspace(t0_c, cfg.generator.t_max_c, g.n_node_temperatures)
+    e = cfg.engine
+    n_speed = int(round((e.speed_max_rpm - e.speed_min_rpm) / g.speed_step_rpm)) + 1
+    speed_rpm = np.linspace(e.speed_min_rpm, e.speed_max_rpm, n_speed)
+    p_top = min(cfg.generator.rated_power_w, cfg.engine.rated_power_w)
+    n_p = int(np.floor((p_top - g.p_gen_min_w) / g.p_gen_step_w)) + 1
+    p_all = g.p_gen_min_w + g.p_gen_step_w * np.arange(n_p)
+
+    speed = speed_rpm[None, :] * np.pi / 30.0
+    per_node: list[dict[str, dict[str, np.ndarray]]] = []
+    feasible_any = np.ones(n_p, dtype=bool)
+    for t_c in node_temp_c:
+        point = genset.at_electrical_power(speed, p_all[:, None], t_c + 273.15)
+        cols = point.columns()
+        feas = point.feasible
+        feasible_any &= feas.any(axis=1)
+        node: dict[str, dict[str, np.ndarray]] = {}
+        for obj in OBJECTIVES:
+            cost = np.where(feas, cols[COST_COLUMN[obj]], np.inf)
+            idx = np.argmin(cost, axis=1)[:, None]
+            node[obj] = {
+                name: np.take_along_axis(np.broadcast_to(arr, feas.shape), idx, axis=1)[:, 0]
+                for name, arr in cols.items()
+            }
+            node[obj]["speed_rpm"] = speed_rpm[idx[:, 0]]
+        per_node.append(node)
+
+    if not feasible_any[0]:
+        raise RuntimeError(
+            f"the genset cannot deliver P_gen = {p_all[0]:.0f} W at some node temperature"
+        )
+    k_max = int(np.argmin(feasible_any)) if not feasible_any.all() else n_p
+    if k_max <= max(d for d, _ in _degrees(cfg).values()) + 1:
+        raise RuntimeError(f"only {k_max} feasible P_gen points on the grid: grid too coarse")
+    p_gen_w = p_all[:k_max]
+    lines = {
+        obj: {
+            name: np.stack([node[obj][name][:k_max] for node in per_node]).astype(float)
+            for name in per_node[0][obj]
+        }
+        for obj in OBJECTIVES
+    }
+    fits = {
+        obj: fit_costs(p_gen_w, lines[obj][COST_COLUMN[obj]], deg, paper)
+        for obj, (deg, paper) in _degrees(cfg).items()
+    }
+    return GensetMaps(
+        digest=cfg.digest(),
+        p_gen_w=p_gen_w,
+        node_temp_c=node_temp_c,
+        p_gen_min_w=float(p_gen_w[0]),
+        p_gen_max_w=float(p_gen_w[-1]),
+        lines=lines,
+        fits=fits,
+        build_time_s=time.perf_counter() - t_start,
+    )
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("EXMS_CACHE_DIR", Path.home() / ".cache" / "exms"))
+
+
+def maps_cache_path(cfg: VehicleConfig) -> Path:
+    return cache_dir() / f"genset_maps_{cfg.digest()}_{model_version()}.npz"
+
+
+_MEMORY: dict[Path, GensetMaps] = {}
+
+
+def load_maps(cfg: VehicleConfig | None = None, *, rebuild: bool = False) -> GensetMaps:
+    """The genset maps of ``cfg``, from memory, then the disk cache, else built and cached."""
+    cfg = cfg or load_vehicle_config()
+    path = maps_cache_path(cfg)
+    if not rebuild and path in _MEMORY:
+        return _MEMORY[path]
+    maps = None
+    if not rebuild and path.is_file():
+        try:
+            maps = GensetMaps.load(path)
+        except (OSError, KeyError, ValueError):
+            maps = None  # a damaged cache file is rebuilt below
+    if maps is None:
+        maps = build_maps(cfg)
+        maps.save(path)
+    _MEMORY[path] = maps
+    return maps
