@@ -2,12 +2,39 @@
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import typer
 
 
 def maps(
-    out: str = typer.Option(..., "--out", help="Output folder."),
-    vehicle: str | None = typer.Option(None, "--vehicle", help="Vehicle YAML file."),
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+    vehicle: Path | None = typer.Option(None, "--vehicle", help="Vehicle YAML file."),
 ) -> None:
     """Write the engine, generator and operating-line maps, the fits and their figures."""
-    raise typer.Exit(code=0)
+    from rich.console import Console
+    from rich.table import Table
+
+    from agents.maps_report import write_maps
+    from exms_gym.config import ConfigError, load_vehicle_config
+
+    console = Console()
+    try:
+        cfg = load_vehicle_config(vehicle)
+    except ConfigError as err:
+        console.print(f"[red]{err}[/red]")
+        raise typer.Exit(code=2) from None
+    t0 = time.perf_counter()
+    with console.status("building genset maps and figures"):
+        summary = write_maps(out, cfg)
+    table = Table(title="Polynomial fits of the running costs (§3.5)")
+    for col in ("objective", "degree", "RMSE %", "paper RMSE %"):
+        table.add_column(col)
+    for obj, fit in summary["fits"].items():
+        table.add_row(obj, str(fit["degree"]), f"{fit['rmse_pct']:.2f}", f"{fit['paper_rmse_pct']:.2f}")
+    console.print(table)
+    console.print(
+        f"P_gen range up to {summary['p_gen_max_w'] / 1e3:.0f} kW; "
+        f"{len(summary['figures'])} figures; wrote {out} in {time.perf_counter() - t0:.1f} s"
+    )
