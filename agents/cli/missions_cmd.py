@@ -1,5 +1,138 @@
-"""``exms missions``: list and show driving missions."""
+"""``exms missions``: list the shipped driving missions, show one (the paper's Fig. 13)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
 
 import typer
 
 app = typer.Typer(help="Driving missions: list the shipped ones, show one.", no_args_is_help=True)
+
+
+def _load(name: str, aux_kw: float | None, vehicle: Path | None):
+    from exms_gym.config import ConfigError, load_vehicle_config
+    from exms_gym.missions import MissionError, load_mission
+
+    try:
+        return load_mission(name, aux_power_kw=aux_kw), load_vehicle_config(vehicle)
+    except (MissionError, ConfigError) as err:
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(code=2) from None
+
+
+@app.command("list")
+def list_cmd() -> None:
+    """List the shipped missions with their duration, distance and description."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from exms_gym.missions import list_missions, load_mission
+
+    table = Table(title="Shipped missions")
+    for col, just in (("name", "left"), ("duration", "right"), ("distance", "right")):
+        table.add_column(col, justify=just)
+    table.add_column("aux", justify="right")
+    table.add_column("description", overflow="fold")
+    for name in list_missions():
+        m = load_mission(name)
+        table.add_row(
+            name,
+            f"{m.duration_s / 60:.1f} min",
+            f"{m.distance_m / 1e3:.1f} km",
+            f"{m.aux_power_w.mean() / 1e3:.0f} kW",
+            m.description.split(": ")[0],
+        )
+    Console().print(table)
+
+
+@app.command("show")
+def show(
+    mission: Annotated[str, typer.Argument(help="A shipped mission name or a CSV file.")],
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="Write speed, grade and power to a PNG.")
+    ] = None,
+    aux_kw: Annotated[
+        float | None, typer.Option("--aux-kw", help="Override the auxiliary load (kW).")
+    ] = None,
+    vehicle: Annotated[
+        Path | None, typer.Option("--vehicle", help="Vehicle YAML (default: the M-ATV).")
+    ] = None,
+) -> None:
+    """Print a mission's figures (duration, distance, wheel power and energy, regeneration)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from exms_gym.demand import summarize
+
+    m, cfg = _load(mission, aux_kw, vehicle)
+    s = summarize(m, cfg)
+    console = Console()
+    console.print(f"[bold]{m.name}[/bold]: {m.description}")
+    console.print(f"[dim]provenance: {m.provenance}[/dim]")
+    table = Table(show_header=True)
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    rows = [
+        ("duration", f"{s['duration_s']:.0f} s ({s['duration_s'] / 60:.1f} min)"),
+        ("distance", f"{s['distance_km']:.2f} km"),
+        ("net elevation", f"{s['elevation_m']:.2f} m"),
+        ("mean speed", f"{s['mean_speed_kmh']:.1f} km/h"),
+        ("mean wheel power", f"{s['mean_p_wheel_kw']:.1f} kW"),
+        ("peak wheel power", f"{s['peak_p_wheel_kw']:.1f} kW"),
+        ("energy at the wheels (traction)", f"{s['energy_wheel_traction_mj']:.2f} MJ"),
+        ("braking energy at the wheels", f"{s['energy_wheel_braking_mj']:.2f} MJ"),
+    ]
+    if s["infeasible"] is None:
+        rows += [
+            ("regenerated energy (electrical)", f"{s['energy_regen_mj']:.2f} MJ"),
+            ("mechanical brakes", f"{s['energy_mech_brake_mj']:.2f} MJ"),
+            ("motor losses", f"{s['energy_motor_loss_mj']:.2f} MJ"),
+            ("auxiliary energy", f"{s['energy_aux_mj']:.2f} MJ"),
+            ("electrical demand P_req: energy", f"{s['energy_req_mj']:.2f} MJ"),
+            ("P_req mean / peak", f"{s['mean_p_req_kw']:.1f} / {s['peak_p_req_kw']:.1f} kW"),
+            ("motor temperature, max", f"{s['t_mot_max_c']:.1f} C"),
+        ]
+    for row in rows:
+        table.add_row(*row)
+    console.print(table)
+    if s["infeasible"] is not None:
+        console.print(f"[yellow]not feasible for this vehicle:[/yellow] {s['infeasible']}")
+    if plot is not None:
+        _plot(m, cfg, plot)
+        console.print(f"figure written to {plot}")
+
+
+def _plot(mission, cfg, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from exms_gym.demand import compute_demand, wheel_steps
+    from exms_gym.missions import MissionInfeasibleError
+
+    t_min = mission.time_s / 60.0
+    fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
+    ax[0].plot(t_min, mission.speed_mps * 3.6)
+    ax[0].set_ylabel("speed [km/h]")
+    ax[1].plot(t_min, mission.grade * 100.0)
+    ax[1].set_ylabel("grade [%]")
+    _, _, _, p_wheel = wheel_steps(mission, cfg.vehicle)
+    t_step = mission.time_s[:-1] / 60.0
+    ax[2].plot(t_step, p_wheel / 1e3, label="$P_w$ (wheels)")
+    try:
+        d = compute_demand(mission, cfg)
+        ax[2].plot(t_step, d.p_req_w / 1e3, label="$P_{req}$ (bus, Eq. 1)", alpha=0.8)
+    except MissionInfeasibleError:
+        pass
+    ax[2].axhline(0.0, color="k", lw=0.5)
+    ax[2].set_ylabel("power [kW]")
+    ax[2].set_xlabel("time [min]")
+    ax[2].legend(loc="best")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].set_title(f"{mission.name}: {mission.distance_m / 1e3:.1f} km")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
