@@ -36,7 +36,7 @@ __all__ = ["Demand", "MissionInfeasibleError", "compute_demand", "summarize", "w
 _TOL = 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Demand:
     """Per-step demand of a mission (arrays of length N, step k from t_k to t_k+1).
 

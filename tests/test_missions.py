@@ -170,3 +170,23 @@ def test_bad_user_csv_is_refused_with_row_and_column(
 def test_missing_file_is_refused(tmp_path: Path) -> None:
     with pytest.raises(MissionError, match="unknown mission"):
         load_mission(tmp_path / "absent.csv")
+
+
+# --- command line ----------------------------------------------------------------------
+
+
+def test_cli_list_and_show(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from agents.cli import app
+
+    runner = CliRunner()
+    listed = runner.invoke(app, ["missions", "list"])
+    assert listed.exit_code == 0 and "munson-slope-aux40" in listed.output
+    png = tmp_path / "munson.png"
+    shown = runner.invoke(app, ["missions", "show", "munson-slope", "--plot", str(png)])
+    assert shown.exit_code == 0, shown.output
+    assert "peak wheel power" in shown.output and "regenerated energy" in shown.output
+    assert png.is_file() and png.stat().st_size > 10_000
+    bad = runner.invoke(app, ["missions", "show", "no-such-mission"])
+    assert bad.exit_code == 2

@@ -72,7 +72,7 @@ def _positive_temperature(t_k: ArrayLike) -> FloatArray:
     return t
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MotorPoint:
     """One motor's operating point(s); every field is an array of the broadcast shape (W)."""
 

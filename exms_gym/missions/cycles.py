@@ -42,7 +42,7 @@ _AUX_UNITS = {"aux_power_w": 1.0, "aux_power_kw": 1000.0}
 _KNOWN = {"time_s", *_SPEED_UNITS, *_GRADE_UNITS, *_AUX_UNITS}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CycleData:
     """The columns of a cycle file, converted to SI and sampled at 1 s from t = 0."""
 

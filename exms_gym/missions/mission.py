@@ -29,7 +29,7 @@ def _frozen(name: str, x: object, n: int) -> FloatArray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Mission:
     """A driving mission sampled every second from t = 0.
 
