@@ -1,0 +1,159 @@
+"""The backward-pass stage kernel: fused interpolation and minimization (numba).
+
+For one stage and every state (SOC_i, T_j) in the pruned box the kernel finds
+
+    J_k(i, j) = min_u  c_k(j, u)·dt + J_{k+1}(SOC'(i, u), T'(j, u))
+
+with J_{k+1} interpolated bilinearly, without building state × control arrays. The
+inputs are the two halves of the stage, tabulated by the solver:
+
+- SOC side (stage-independent): for each (i, u) the lower grid index ``s_idx`` and the
+  weight ``s_w`` of SOC' on the SOC axis, and per row the contiguous range
+  ``[u_lo[i], u_hi[i])`` of controls that are feasible and keep SOC' on the grid (SOC'
+  decreases monotonically in P_batt, so they form one range);
+- T side (per stage): for each (u, j) the lower index ``t_idx`` and weight ``t_w`` of T'
+  and the stage cost ``t_cost`` (the big-M where the genset side is infeasible).
+
+Interpolation is done in two steps: for each (i, u), the row J_{k+1}(SOC'(i, u), ·) is
+interpolated once over the whole T axis into a small buffer that stays in L1 cache, and
+then read at T'(j, u) for every j. The cost-to-go holds a finite big-M ``BIG`` at
+infeasible grid states (two padding rows of ``BIG`` take the infeasible SOC side), so a
+next state with any interpolation neighbour infeasible gets a value of at least
+``w·BIG``; weights are snapped to 0 below 1e-6 of a cell, so every value at or above
+``INFEASIBLE`` (= BIG·1e-12) is infeasible and is clamped back to ``BIG``. Ties are
+broken deterministically: controls are scanned in increasing index and a later one
+replaces the incumbent only if it is lower by more than ``tie_tol``.
+
+:func:`stage_numpy` is the same stage written as plain vectorized numpy (a loop over the
+controls, each vectorized over the whole state grid); the benchmark times one against
+the other and the tests check that they agree.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+BIG = np.float32(1e30)
+INFEASIBLE = np.float32(1e18)
+WEIGHT_SNAP = 1e-6
+
+
+@nb.njit(parallel=True, cache=True, boundscheck=False)
+def stage_kernel(
+    j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost, i0, i1, j0, j1, tie_tol, j_out, pol_out
+):
+    """One backward stage over rows [i0, i1) and columns [j0, j1); see the module docstring.
+
+    Shapes: j_next float32 [n_soc + 2, n_temp]; s_idx int32 and s_w float32 [n_soc, n_u];
+    u_lo, u_hi int32 [n_soc]; t_idx int32, t_w and t_cost float32 [n_u, n_temp];
+    j_out float32 [n_soc + 2, n_temp]; pol_out uint16 [n_soc, n_temp].
+    Returns the number of (state, control) evaluations.
+    """
+    n_t = j_next.shape[1]
+    big = BIG
+    thr = INFEASIBLE
+    count = np.zeros(i1 - i0, np.int64)
+    for i in nb.prange(i0, i1):
+        best = np.empty(n_t, np.float32)
+        arg = np.zeros(n_t, np.int32)
+        h = np.empty(n_t, np.float32)
+        for j in range(n_t):
+            best[j] = np.float32(4.0) * big
+        lo = u_lo[i]
+        hi = u_hi[i]
+        for u in range(lo, hi):
+            a = s_idx[i, u]
+            w = s_w[i, u]
+            w1 = np.float32(1.0) - w
+            for t in range(n_t):
+                h[t] = w1 * j_next[a, t] + w * j_next[a + 1, t]
+            for j in range(j0, j1):
+                q = t_idx[u, j]
+                wt = t_w[u, j]
+                v = t_cost[u, j] + (np.float32(1.0) - wt) * h[q] + wt * h[q + 1]
+                if v < best[j] - tie_tol:
+                    best[j] = v
+                    arg[j] = u
+        if hi > lo:
+            count[i - i0] = (hi - lo) * (j1 - j0)
+        for j in range(j0, j1):
+            b = best[j]
+            if b >= thr:
+                j_out[i, j] = big
+                pol_out[i, j] = 0
+            else:
+                j_out[i, j] = b
+                pol_out[i, j] = arg[j]
+    return count.sum()
+
+
+def stage_numpy(
+    j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost, i0, i1, j0, j1, tie_tol, j_out, pol_out
+):
+    """The same stage as :func:`stage_kernel` in plain vectorized numpy (float32)."""
+    rows = slice(i0, i1)
+    cols = slice(j0, j1)
+    n_rows = i1 - i0
+    best = np.full((n_rows, j1 - j0), np.float32(4.0) * BIG, np.float32)
+    arg = np.zeros((n_rows, j1 - j0), np.int32)
+    lo = u_lo[rows]
+    hi = u_hi[rows]
+    one = np.float32(1.0)
+    tol = np.float32(tie_tol)
+    evaluations = 0
+    u_first = int(lo.min()) if n_rows else 0
+    u_last = int(hi.max()) if n_rows else 0
+    for u in range(u_first, u_last):
+        active = (lo <= u) & (u < hi)
+        if not active.any():
+            continue
+        a = s_idx[rows, u]
+        w = s_w[rows, u][:, None]
+        h = (one - w) * j_next[a] + w * j_next[a + 1]  # [rows, n_temp]
+        q = t_idx[u, cols]
+        wt = t_w[u, cols]
+        v = t_cost[u, cols] + (one - wt) * h[:, q] + wt * h[:, q + 1]
+        better = active[:, None] & (v < best - tol)
+        best = np.where(better, v, best)
+        arg = np.where(better, u, arg)
+        evaluations += int(active.sum()) * (j1 - j0)
+    infeasible = best >= INFEASIBLE
+    j_out[rows, cols] = np.where(infeasible, BIG, best)
+    pol_out[rows, cols] = np.where(infeasible, 0, arg).astype(np.uint16)
+    return evaluations
+
+
+def axis_index_weight(
+    x: np.ndarray, x0: float, dx: float, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower index and weight of x on the uniform axis x0 + dx·[0, n), and an on-grid mask.
+
+    Weights within ``WEIGHT_SNAP`` of a grid point are snapped onto it, so that a next
+    state on a grid point does not pick up its infeasible neighbour. The top point gets
+    index n − 2 and weight 1.
+    """
+    f = (np.asarray(x, np.float64) - x0) / dx
+    on = (f >= -WEIGHT_SNAP) & (f <= (n - 1) + WEIGHT_SNAP)
+    f = np.clip(f, 0.0, n - 1.0)
+    i = np.floor(f)
+    w = f - i
+    up = w > 1.0 - WEIGHT_SNAP
+    i = np.where(up, i + 1, i)
+    w = np.where(up | (w < WEIGHT_SNAP), 0.0, w)
+    top = i >= n - 1
+    i = np.where(top, n - 2, i)
+    w = np.where(top, 1.0, w)
+    return i.astype(np.int32), w, on
+
+
+def interp_cost_to_go(
+    j: np.ndarray, soc_i: np.ndarray, soc_w: np.ndarray, t_i: np.ndarray, t_w: np.ndarray
+) -> np.ndarray:
+    """Bilinear interpolation of a (padded) float32 cost-to-go in float64, same rule as the
+    kernel: any infeasible neighbour with non-zero weight makes the value at least
+    ``INFEASIBLE``."""
+    jd = j.astype(np.float64, copy=False)
+    a = (1.0 - soc_w) * jd[soc_i, t_i] + soc_w * jd[soc_i + 1, t_i]
+    b = (1.0 - soc_w) * jd[soc_i, t_i + 1] + soc_w * jd[soc_i + 1, t_i + 1]
+    return (1.0 - t_w) * a + t_w * b

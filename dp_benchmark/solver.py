@@ -1,0 +1,563 @@
+"""Dynamic Programming over (SOC, T_gen) with control P_batt: backward and forward passes.
+
+Backward pass (Bellman): J_N = 0 on the terminal window of SOC, big-M elsewhere;
+J_k(x) = min_u c_k(x, u)·dt + J_{k+1}(f_k(x, u)), J_{k+1} interpolated bilinearly on the
+grid (:mod:`dp_benchmark.kernels`). Reachability pruning restricts every stage to the box
+of grid states that are both reachable from (SOC_0, T_0) (forward bounds) and able to
+reach the terminal window (backward bounds on SOC). The cost-to-go of every stage is kept
+in float32 and the policy as uint16 control indices.
+
+Forward pass: from the continuous initial state, at every stage every control is
+evaluated at the actual state and the one minimizing c_k·dt + J_{k+1} (interpolated) is
+applied; the state follows the model's continuous dynamics, not the grid.
+
+An infeasible problem is refused with :class:`InfeasibleProblemError`, naming the stage
+and the binding constraint: before the backward pass where the forward bounds show it
+(no feasible control from any reachable state, or the terminal window out of reach),
+otherwise at the first stage (from the end) where no grid state is feasible.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dp_benchmark.grid import DPGrid, GridAxes, make_axes
+from dp_benchmark.kernels import (
+    BIG,
+    INFEASIBLE,
+    axis_index_weight,
+    interp_cost_to_go,
+    stage_kernel,
+    stage_numpy,
+)
+from dp_benchmark.problem import REASON_NAMES, StageModel
+
+
+class InfeasibleProblemError(ValueError):
+    """The DP problem has no feasible solution; ``stage`` and ``reason`` say where and why."""
+
+    def __init__(self, message: str, stage: int, reason: str) -> None:
+        super().__init__(message)
+        self.stage = stage
+        self.reason = reason
+
+
+@dataclass
+class SocTables:
+    """Stage-independent SOC side over (SOC grid, control grid)."""
+
+    s_idx: np.ndarray  # int32 [n_soc, n_u]; n_soc (a big-M padding row) where infeasible
+    s_w: np.ndarray  # float32 [n_soc, n_u]
+    s_next: np.ndarray  # float64 [n_soc, n_u]
+    reason: np.ndarray  # int8 [n_soc, n_u]; off-grid next SOC counts as SOC_LOW/SOC_HIGH
+    u_lo: np.ndarray  # int32 [n_soc], first feasible control
+    u_hi: np.ndarray  # int32 [n_soc], one past the last feasible control
+
+
+@dataclass
+class TempTables:
+    """Stage-dependent T side over (control grid, T grid), transposed for the kernel."""
+
+    t_idx: np.ndarray  # int32 [n_u, n_temp]
+    t_w: np.ndarray  # float32 [n_u, n_temp]
+    t_cost: np.ndarray  # float32 [n_u, n_temp], cost·dt or big-M
+    reason: np.ndarray  # int8 [n_u, n_temp]
+    u_first: int
+    u_last: int  # one past
+
+
+@dataclass
+class DPSolution:
+    """Everything a solve produces; the trajectory is the forward pass at continuous state."""
+
+    axes: GridAxes
+    cost_to_go: np.ndarray  # float32 [n_stages + 1, n_soc + 2, n_temp] (2 padding rows)
+    policy: np.ndarray | None  # uint16 [n_stages, n_soc, n_temp]
+    box: np.ndarray  # int64 [n_stages + 1, 4]: soc rows [lo, hi), temp cols [lo, hi)
+    p_batt_w: np.ndarray  # [n_stages] chosen controls
+    control_index: np.ndarray  # [n_stages]
+    soc: np.ndarray  # [n_stages + 1]
+    t_gen_c: np.ndarray  # [n_stages + 1]
+    stage_cost: np.ndarray  # [n_stages], running cost · dt along the forward pass
+    optimal_cost_grid: float  # J_0 interpolated at the initial state
+    forward_cost: float  # sum of stage costs of the forward pass
+    backward_time_s: float
+    forward_time_s: float
+    evaluations: int
+    storage_bytes: int
+    kernel: str
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def solve_time_s(self) -> float:
+        return self.backward_time_s + self.forward_time_s + self.timings.get("setup_s", 0.0)
+
+    @property
+    def evaluations_per_s(self) -> float:
+        return self.evaluations / max(self.backward_time_s, 1e-12)
+
+
+# --- tables --------------------------------------------------------------------------------
+def soc_tables(model: StageModel, axes: GridAxes) -> SocTables:
+    soc, u = axes.soc, axes.p_batt_w
+    side = model.soc_side(soc[:, None], u[None, :])
+    n_s = soc.size
+    d = soc[1] - soc[0]
+    idx, w, on = axis_index_weight(side.soc_next, soc[0], d, n_s)
+    reason = np.asarray(side.reason, np.int8).copy()
+    below = side.soc_next < soc[0]
+    reason[(reason == 0) & ~on & below] = 3
+    reason[(reason == 0) & ~on & ~below] = 4
+    ok = reason == 0
+    idx = np.where(ok, idx, n_s).astype(np.int32)
+    w = np.where(ok, w, 0.0).astype(np.float32)
+    any_ok = ok.any(axis=1)
+    lo = np.where(any_ok, ok.argmax(axis=1), 0).astype(np.int32)
+    hi = np.where(any_ok, u.size - ok[:, ::-1].argmax(axis=1), 0).astype(np.int32)
+    return SocTables(idx, w, np.asarray(side.soc_next, float), reason, lo, hi)
+
+
+def terminal_soc_tables(st: SocTables, model: StageModel) -> SocTables:
+    """SOC side of the last stage: the terminal window is checked exactly on the continuous
+    next SOC (J_N = 0 inside, big-M outside), not through grid interpolation."""
+    inside = (st.s_next >= model.soc_final_min) & (st.s_next <= model.soc_final_max)
+    ok = (st.reason == 0) & inside
+    n_s, n_u = st.s_idx.shape
+    reason = np.where((st.reason == 0) & ~inside, np.int8(9), st.reason).astype(np.int8)
+    any_ok = ok.any(axis=1)
+    lo = np.where(any_ok, ok.argmax(axis=1), 0).astype(np.int32)
+    hi = np.where(any_ok, n_u - ok[:, ::-1].argmax(axis=1), 0).astype(np.int32)
+    return SocTables(
+        np.where(ok, st.s_idx, n_s).astype(np.int32),
+        np.where(ok, st.s_w, 0.0).astype(np.float32),
+        st.s_next,
+        reason,
+        lo,
+        hi,
+    )
+
+
+def temp_tables(model: StageModel, axes: GridAxes, k: int, dt_s: float) -> TempTables:
+    t, u = axes.temp_c, axes.p_batt_w
+    side = model.temp_side(k, t[None, :], u[:, None])  # [n_u, n_temp]
+    n_t = t.size
+    idx, w, on = axis_index_weight(side.t_next_c, t[0], t[1] - t[0], n_t)
+    reason = np.asarray(side.reason, np.int8).copy()
+    reason[(reason == 0) & ~on & (side.t_next_c > t[-1])] = 8
+    ok = (reason == 0) & on
+    cost = np.asarray(side.cost, np.float64) * dt_s
+    if not np.isfinite(cost[ok]).all():
+        raise ValueError(f"stage {k}: the model returned a non-finite running cost")
+    t_cost = np.where(ok, cost, BIG).astype(np.float32)
+    any_u = ok.any(axis=1)
+    first = int(any_u.argmax()) if any_u.any() else 0
+    last = int(u.size - any_u[::-1].argmax()) if any_u.any() else 0
+    return TempTables(
+        np.where(ok, idx, 0).astype(np.int32),
+        np.where(ok, w, 0.0).astype(np.float32),
+        t_cost,
+        reason,
+        first,
+        last,
+    )
+
+
+# --- infeasibility reports -------------------------------------------------------------------
+def _describe(reasons: np.ndarray, u: np.ndarray) -> tuple[str, str]:
+    """The most frequent binding constraint and the P_batt ranges where each one binds."""
+    counts = Counter(int(r) for r in reasons if r != 0)
+    if not counts:
+        return "OK", "no binding constraint"
+    top = REASON_NAMES[counts.most_common(1)[0][0]]
+    parts = []
+    for code, _ in counts.most_common():
+        sel = u[reasons == code]
+        parts.append(
+            f"{REASON_NAMES[code]} for P_batt in [{sel.min() / 1e3:.1f}, {sel.max() / 1e3:.1f}] kW"
+        )
+    return top, "; ".join(parts)
+
+
+def _stage_text(model: StageModel, k: int) -> str:
+    return f"stage {k} (t = {k * model.dt_s:g} s, P_req = {model.p_req_w[k] / 1e3:.1f} kW)"
+
+
+# --- reachability ----------------------------------------------------------------------------
+def reachable_box(
+    model: StageModel, axes: GridAxes, st: SocTables, margin: int = 2
+) -> tuple[np.ndarray, float]:
+    """Bounds of the states worth solving, per stage, and an upper bound of the total cost
+    along any feasible path (for the terminal penalty).
+
+    Columns: SOC rows [lo, hi) reachable from SOC_0 and able to reach the terminal window
+    (solved by the kernel), T_gen columns [lo, hi) reachable from T_0, and SOC rows [lo, hi)
+    reachable from SOC_0 (rows of these outside the first range get the terminal
+    penalty's linear extension of the nearest solved row).
+
+    The backward bounds keep ``margin`` extra SOC rows, so that a state near their edge
+    does not interpolate against a pruned row."""
+    soc, temp, u = axes.soc, axes.temp_c, axes.p_batt_w
+    n, n_s, n_t = model.n_stages, soc.size, temp.size
+    ds, dt_c = soc[1] - soc[0], temp[1] - temp[0]
+    box = np.zeros((n + 1, 6), np.int64)
+    f0 = (model.soc_initial - soc[0]) / ds
+    t0 = (model.t_gen_initial_c - temp[0]) / dt_c
+    if not (-1e-9 <= f0 <= n_s - 1 + 1e-9):
+        raise InfeasibleProblemError(
+            f"initial SOC {model.soc_initial} lies outside the SOC grid [{soc[0]}, {soc[-1]}]",
+            0,
+            "SOC_LOW" if f0 < 0 else "SOC_HIGH",
+        )
+    a = int(np.clip(np.floor(f0 + 1e-9), 0, n_s - 1))
+    b = int(np.clip(np.ceil(f0 - 1e-9), 0, n_s - 1))
+    tl = th = model.t_gen_initial_c
+    box[0, :4] = (a, b + 1, int(np.floor(t0 + 1e-9)), min(int(np.ceil(t0 - 1e-9)), n_t - 1) + 1)
+    rng = np.arange(n_s)
+    cost_bound = 0.0
+    for k in range(n):
+        side = model.temp_side(k, np.array([[tl], [th]]), u[None, :])
+        r_t = np.where(side.reason[0] == 0, 0, side.reason[1]).astype(np.int8)
+        ok_t = r_t == 0
+        rows = slice(a, b + 1)
+        lo = np.maximum(st.u_lo[rows], 0)
+        hi = st.u_hi[rows]
+        ok_s = np.zeros(u.size, bool)
+        has_row = hi > lo
+        if has_row.any():
+            ok_s[int(lo[has_row].min()) : int(hi[has_row].max())] = True
+        ok = ok_t & ok_s
+        if not ok.any():
+            r_s = st.reason[a] if not ok_s.any() else np.zeros(u.size, np.int8)
+            reasons = np.where(ok_t, np.where(ok_s, 0, np.maximum(r_s, 1)), r_t)
+            top, text = _describe(reasons, u)
+            raise InfeasibleProblemError(
+                f"infeasible problem: no feasible control at {_stage_text(model, k)} from "
+                f"SOC in [{soc[a]:.4f}, {soc[b]:.4f}], T_gen in [{tl:.1f}, {th:.1f}] °C; "
+                f"binding: {text}",
+                k,
+                top,
+            )
+        u_ok = np.flatnonzero(ok)
+        uf, ul = int(u_ok[0]), int(u_ok[-1]) + 1
+        lo_k = np.maximum(lo, uf)
+        hi_k = np.minimum(hi, ul)
+        live = hi_k > lo_k
+        r_live = rng[rows][live]
+        if r_live.size == 0:
+            raise InfeasibleProblemError(
+                f"infeasible problem: no feasible control at {_stage_text(model, k)} from the "
+                f"reachable SOC [{soc[a]:.4f}, {soc[b]:.4f}] (battery side)",
+                k,
+                REASON_NAMES[int(np.max(st.reason[a]))],
+            )
+        lo_l, hi_l = lo_k[live], hi_k[live]
+        low = st.s_idx[r_live, hi_l - 1]
+        up = st.s_idx[r_live, lo_l] + (st.s_w[r_live, lo_l] > 0)
+        a, b = int(low.min()), int(min(up.max(), n_s - 1))
+        cost_bound += model.dt_s * float(np.max(np.abs(side.cost[:, ok])))
+        tl = max(float(np.min(side.t_next_c[0][ok])), temp[0])
+        th = min(float(np.max(side.t_next_c[1][ok])), temp[-1])
+        box[k + 1, :4] = (
+            a,
+            b + 1,
+            max(int(np.floor((tl - temp[0]) / dt_c + 1e-9)), 0),
+            min(int(np.ceil((th - temp[0]) / dt_c - 1e-9)), n_t - 1) + 1,
+        )
+        # propagate the grid points of the box, not the continuous bounds, so that every
+        # grid state in the box has its successors inside the next box
+        tl, th = temp[box[k + 1, 2]], temp[box[k + 1, 3] - 1]
+    # backward bounds on SOC: rows from which the terminal window stays reachable
+    rng_all = np.arange(n_s)
+    last = terminal_soc_tables(st, model)
+    c, d = 0, n_s - 1
+    lo_all, hi_all = st.u_lo, st.u_hi
+    has = hi_all > lo_all
+    safe_hi = np.maximum(hi_all - 1, 0)
+    low_next = st.s_idx[rng_all, safe_hi]
+    up_next = st.s_idx[rng_all, lo_all] + (st.s_w[rng_all, lo_all] > 0)
+    for k in range(n, -1, -1):
+        if k < n:
+            if k == n - 1:
+                reach = last.u_hi > last.u_lo
+            else:
+                reach = has & (up_next >= c) & (low_next <= d)
+            if reach.any():
+                first, final = np.flatnonzero(reach)[[0, -1]]
+                reach[max(first - margin, 0) : min(final + margin, n_s - 1) + 1] = True
+            if not reach.any():
+                raise InfeasibleProblemError(
+                    f"infeasible problem: no state at {_stage_text(model, k)} can reach the "
+                    "terminal window",
+                    k,
+                    "SOC_FINAL",
+                )
+            rows = np.flatnonzero(reach)
+            c, d = int(rows[0]), int(rows[-1])
+        s_lo, s_hi = max(box[k, 0], c), min(box[k, 1], d + 1)
+        if s_lo >= s_hi:
+            fa, fb = box[k, 0], box[k, 1] - 1
+            need = (
+                "charge"
+                if (fb < c or (k == n and soc[fb] < model.soc_final_min))
+                else ("discharge")
+            )
+            u_ext = 0 if need == "charge" else u.size - 1
+            kk = min(k, n - 1)
+            side = model.temp_side(kk, np.array([model.t_gen_initial_c]), u[u_ext : u_ext + 1])
+            r = int(side.reason[0]) or int(st.reason[fb if need == "charge" else fa, u_ext])
+            reason = REASON_NAMES.get(r, "SOC_FINAL") if r else "CELL_CURRENT"
+            raise InfeasibleProblemError(
+                f"infeasible problem: at {_stage_text(model, kk)} the SOC reachable from "
+                f"SOC_0 is [{soc[fa]:.4f}, {soc[fb]:.4f}] but reaching the terminal window "
+                f"[{model.soc_final_min:.4f}, {model.soc_final_max:.4f}] needs "
+                f"[{soc[c]:.4f}, {soc[d]:.4f}]: the battery cannot {need} fast enough "
+                f"(binding: {reason} at the extreme control)",
+                kk,
+                reason,
+            )
+        box[k, 4], box[k, 5] = box[k, 0], box[k, 1]
+        box[k, 0], box[k, 1] = s_lo, s_hi
+    return box, cost_bound
+
+
+# --- passes ----------------------------------------------------------------------------------
+def _progress(enabled: bool, total: int):
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn("[bold]DP backward"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]} stages/s"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        disable=not enabled,
+        transient=False,
+    )
+
+
+def solve(
+    model: StageModel,
+    grid: DPGrid | GridAxes,
+    *,
+    progress: bool = False,
+    store_policy: bool = True,
+    kernel: str = "numba",
+    tie_rtol: float = 4e-7,
+) -> DPSolution:
+    """Solve the DP problem of ``model`` on ``grid``.
+
+    Args:
+        model: the stage model (:class:`~dp_benchmark.problem.PowertrainStageModel` or
+            :class:`~dp_benchmark.problem.TableStageModel`).
+        grid: a :class:`DPGrid` (bounds resolved against the model) or ready axes.
+        progress: show a progress bar with stages per second and the time left.
+        store_policy: keep the uint16 policy of every stage (not needed by the forward
+            pass, which re-minimizes; ``False`` saves 2 bytes per state and stage).
+        kernel: ``"numba"`` (fused parallel kernel) or ``"numpy"`` (plain vectorized).
+        tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
+            control index.
+    """
+    t_setup = time.perf_counter()
+    axes = grid if isinstance(grid, GridAxes) else make_axes(grid, model)
+    n, dt = model.n_stages, model.dt_s
+    n_s, n_t, n_u = axes.shape
+    if n_u > np.iinfo(np.uint16).max:
+        raise ValueError(f"{n_u} controls do not fit the uint16 policy; coarsen d_p_batt_w")
+    st = soc_tables(model, axes)
+    box, cost_bound = reachable_box(model, axes, st)
+    tol = max(0.5 * (model.soc_final_max - model.soc_final_min), axes.soc[1] - axes.soc[0])
+    slope = terminal_slope(cost_bound, tol)
+    setup_s = time.perf_counter() - t_setup
+
+    cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, np.float32)
+    policy = np.zeros((n, n_s, n_t), np.uint16) if store_policy else None
+    scratch_pol = None if store_policy else np.zeros((n_s, n_t), np.uint16)
+    cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope)[:, None]
+    stage_fn = stage_kernel if kernel == "numba" else stage_numpy
+    evaluations = 0
+    t0 = time.perf_counter()
+    t_side_s = 0.0
+    with _progress(progress, n) as bar:
+        task = bar.add_task("backward", total=n, rate="-")
+        for k in range(n - 1, -1, -1):
+            ts = time.perf_counter()
+            tt = temp_tables(model, axes, k, dt)
+            t_side_s += time.perf_counter() - ts
+            i0, i1, j0, j1, f0, f1 = (int(v) for v in box[k])
+            j_next = cost_to_go[k + 1]
+            finite = j_next[j_next < INFEASIBLE]
+            scale = float(np.max(np.abs(finite))) if finite.size else 0.0
+            scale += float(np.max(np.abs(tt.t_cost[tt.t_cost < INFEASIBLE]), initial=0.0))
+            tie_tol = np.float32(tie_rtol * scale)
+            sk = st
+            u_lo = np.maximum(sk.u_lo, tt.u_first).astype(np.int32)
+            u_hi = np.minimum(sk.u_hi, tt.u_last).astype(np.int32)
+            u_hi = np.maximum(u_hi, u_lo)
+            pol = policy[k] if policy is not None else scratch_pol
+            evaluations += int(
+                stage_fn(
+                    j_next,
+                    sk.s_idx,
+                    sk.s_w,
+                    u_lo,
+                    u_hi,
+                    tt.t_idx,
+                    tt.t_w,
+                    tt.t_cost,
+                    i0,
+                    i1,
+                    j0,
+                    j1,
+                    tie_tol,
+                    cost_to_go[k],
+                    pol,
+                )  # fmt: skip
+            )
+            _extend_rows(cost_to_go[k], axes.soc, i0, i1, j0, j1, f0, f1, slope)
+            if not (cost_to_go[k, i0:i1, j0:j1] < INFEASIBLE).any():
+                reasons = tt.reason[:, j0]
+                top, text = _describe(reasons, axes.p_batt_w)
+                raise InfeasibleProblemError(
+                    f"infeasible problem: no grid state in the reachable box at "
+                    f"{_stage_text(model, k)} can reach the end feasibly; binding at "
+                    f"T_gen = {axes.temp_c[j0]:.1f} °C: {text}",
+                    k,
+                    top,
+                )
+            done = n - k
+            el = time.perf_counter() - t0
+            bar.update(task, advance=1, rate=f"{done / max(el, 1e-9):.1f}")
+    backward_s = time.perf_counter() - t0
+
+    tf = time.perf_counter()
+    fwd = forward_pass(model, axes, cost_to_go, tie_rtol)
+    forward_s = time.perf_counter() - tf
+    storage = cost_to_go.nbytes + (policy.nbytes if policy is not None else 0)
+    return DPSolution(
+        axes=axes,
+        cost_to_go=cost_to_go,
+        policy=policy,
+        box=box,
+        backward_time_s=backward_s,
+        forward_time_s=forward_s,
+        evaluations=evaluations,
+        storage_bytes=int(storage),
+        kernel=kernel,
+        timings={"setup_s": setup_s, "temp_side_s": t_side_s},
+        **fwd,
+    )
+
+
+def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:
+    """Fill reachable rows that cannot reach the terminal window with the linear extension
+    of the nearest solved row (the terminal penalty's slope), clamped at big-M."""
+    cols = slice(j0, j1)
+    if f0 < i0:
+        d = (soc[i0] - soc[f0:i0])[:, None]
+        j[f0:i0, cols] = np.minimum(j[i0, cols][None, :] + slope * d, BIG)
+    if f1 > i1:
+        d = (soc[i1:f1] - soc[i1 - 1])[:, None]
+        j[i1:f1, cols] = np.minimum(j[i1 - 1, cols][None, :] + slope * d, BIG)
+
+
+def terminal_slope(cost_bound: float, tol: float, factor: float = 10.0) -> float:
+    """Slope of the terminal penalty: missing the window by ``tol`` costs ``factor`` times
+    the most any feasible path can cost, so the optimum ends inside the window."""
+    return factor * max(cost_bound, 1e-12) / tol
+
+
+def terminal_cost(soc: np.ndarray, model: StageModel, slope: float) -> np.ndarray:
+    """J_N: zero on the terminal window, rising linearly (``slope`` per unit SOC) outside it.
+
+    A linear penalty rather than a big-M: bilinear interpolation reproduces it exactly
+    between grid points, so the terminal constraint does not shrink the feasible set by a
+    grid cell per stage (which a big-M with conservative interpolation would, when one
+    step moves SOC by less than one cell). The forward pass enforces the window exactly.
+    """
+    dist = np.maximum(model.soc_final_min - soc, 0.0) + np.maximum(soc - model.soc_final_max, 0.0)
+    return (slope * dist).astype(np.float32)
+
+
+def initial_cost_to_go(model: StageModel, axes: GridAxes, j0: np.ndarray) -> float:
+    si, sw, _ = axis_index_weight(np.array([model.soc_initial]), axes.soc[0],
+                                  axes.soc[1] - axes.soc[0], axes.soc.size)  # fmt: skip
+    ti, tw, _ = axis_index_weight(np.array([model.t_gen_initial_c]), axes.temp_c[0],
+                                  axes.temp_c[1] - axes.temp_c[0], axes.temp_c.size)  # fmt: skip
+    return float(interp_cost_to_go(j0, si, sw, ti, tw)[0])
+
+
+def forward_pass(
+    model: StageModel, axes: GridAxes, cost_to_go: np.ndarray, tie_rtol: float = 4e-7
+) -> dict[str, Any]:
+    """Re-minimize at the continuous state against the stored cost-to-go, stage by stage."""
+    n, dt = model.n_stages, model.dt_s
+    soc_ax, t_ax, u = axes.soc, axes.temp_c, axes.p_batt_w
+    ds, dtc = soc_ax[1] - soc_ax[0], t_ax[1] - t_ax[0]
+    j_init = initial_cost_to_go(model, axes, cost_to_go[0])
+    if not j_init < INFEASIBLE:
+        raise InfeasibleProblemError(
+            f"infeasible problem: the initial state (SOC {model.soc_initial}, T_gen "
+            f"{model.t_gen_initial_c} °C) has no feasible path to the terminal window on this "
+            "grid (stage 0)",
+            0,
+            "SOC_FINAL",
+        )
+    soc = np.empty(n + 1)
+    temp = np.empty(n + 1)
+    ctrl = np.empty(n, np.int64)
+    cost = np.empty(n)
+    soc[0], temp[0] = model.soc_initial, model.t_gen_initial_c
+    for k in range(n):
+        s_side = model.soc_side(np.full(u.size, soc[k]), u)
+        t_side = model.temp_side(k, np.full(u.size, temp[k]), u)
+        si, sw, son = axis_index_weight(s_side.soc_next, soc_ax[0], ds, soc_ax.size)
+        ti, tw, ton = axis_index_weight(t_side.t_next_c, t_ax[0], dtc, t_ax.size)
+        ok = (s_side.reason == 0) & (t_side.reason == 0) & son & ton
+        if k == n - 1:
+            inside = (s_side.soc_next >= model.soc_final_min) & (
+                s_side.soc_next <= model.soc_final_max
+            )
+            ok &= inside
+        v = np.full(u.size, np.inf)
+        jn = interp_cost_to_go(cost_to_go[k + 1], si[ok], sw[ok], ti[ok], tw[ok])
+        v[ok] = t_side.cost[ok] * dt + jn
+        v[v >= INFEASIBLE] = np.inf
+        if not np.isfinite(v).any():
+            reasons = np.where(s_side.reason != 0, s_side.reason, t_side.reason)
+            top, text = _describe(reasons, u)
+            raise InfeasibleProblemError(
+                f"forward pass: no feasible control at {_stage_text(model, k)} from SOC "
+                f"{soc[k]:.5f}, T_gen {temp[k]:.2f} °C; binding: {text}",
+                k,
+                top,
+            )
+        vmin = float(np.min(v))
+        tol = tie_rtol * (abs(vmin) + 1e-30)
+        best = int(np.flatnonzero(v <= vmin + tol)[0])
+        ctrl[k] = best
+        cost[k] = float(t_side.cost[best]) * dt
+        soc[k + 1] = float(s_side.soc_next[best])
+        temp[k + 1] = float(t_side.t_next_c[best])
+    return {
+        "p_batt_w": u[ctrl].copy(),
+        "control_index": ctrl,
+        "soc": soc,
+        "t_gen_c": temp,
+        "stage_cost": cost,
+        "optimal_cost_grid": j_init,
+        "forward_cost": float(cost.sum()),
+    }
