@@ -88,6 +88,97 @@ def stage_kernel(
     return count.sum()
 
 
+@nb.njit(parallel=True, cache=True, boundscheck=False)
+def stage_kernel_stencil(
+    j_next, s_idx, s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol, block, j_out, pol_out
+):
+    """:func:`stage_kernel` when no next temperature is more than one cell away.
+
+    Then T'(j, u) lies between T_{j-1} and T_{j+1}, and its interpolation is a three-point
+    stencil ``coef[u, 1:4]`` over (j − 1, j, j + 1) with ``coef[u, 0]`` the stage cost:
+    contiguous loads that vectorize, instead of gathers. Rows are taken in blocks of
+    ``block`` so that each control's T-side row is read once per block (from L1).
+    coef: float32 [n_u, 4, n_temp]. Returns the number of evaluations.
+    """
+    n_t = j_next.shape[1]
+    big = BIG
+    thr = INFEASIBLE
+    n_blocks = (i1 - i0 + block - 1) // block
+    counts = np.zeros(n_blocks, np.int64)
+    for bi in nb.prange(n_blocks):
+        r0 = i0 + bi * block
+        r1 = min(r0 + block, i1)
+        nr = r1 - r0
+        best = np.empty((block, n_t), np.float32)
+        arg = np.zeros((block, n_t), np.int32)
+        hp = np.zeros(n_t + 2, np.float32)
+        for r in range(block):
+            for j in range(n_t):
+                best[r, j] = np.float32(4.0) * big
+        ulo = 1 << 30
+        uhi = 0
+        for r in range(nr):
+            if u_hi[r0 + r] > u_lo[r0 + r]:
+                ulo = min(ulo, u_lo[r0 + r])
+                uhi = max(uhi, u_hi[r0 + r])
+        n_eval = 0
+        for u in range(ulo, uhi):
+            c = coef[u, 0]
+            a0 = coef[u, 1]
+            a1 = coef[u, 2]
+            a2 = coef[u, 3]
+            for r in range(nr):
+                i = r0 + r
+                if u < u_lo[i] or u >= u_hi[i]:
+                    continue
+                n_eval += j1 - j0
+                a = s_idx[i, u]
+                w = s_w[i, u]
+                w1 = np.float32(1.0) - w
+                ja = j_next[a]
+                jb = j_next[a + 1]
+                for t in range(n_t):
+                    hp[t + 1] = w1 * ja[t] + w * jb[t]
+                b = best[r]
+                g = arg[r]
+                for j in range(j0, j1):
+                    v = c[j] + a0[j] * hp[j] + a1[j] * hp[j + 1] + a2[j] * hp[j + 2]
+                    if v < b[j] - tie_tol:
+                        b[j] = v
+                        g[j] = u
+        counts[bi] = n_eval
+        for r in range(nr):
+            for j in range(j0, j1):
+                v = best[r, j]
+                if v >= thr:
+                    j_out[r0 + r, j] = big
+                    pol_out[r0 + r, j] = 0
+                else:
+                    j_out[r0 + r, j] = v
+                    pol_out[r0 + r, j] = arg[r, j]
+    return counts.sum()
+
+
+def stencil_coefficients(t_idx, t_w, t_cost):
+    """The three-point form of the T-side interpolation, or None when some next
+    temperature is more than one cell away (then the gather kernel is used)."""
+    n_u, n_t = t_idx.shape
+    j = np.arange(n_t, dtype=np.int32)[None, :]
+    off = t_idx - j
+    feasible = t_cost < INFEASIBLE
+    if np.any(feasible & ((off < -1) | (off > 0))):
+        return None
+    one = np.float32(1.0)
+    coef = np.zeros((n_u, 4, n_t), np.float32)
+    coef[:, 0] = t_cost
+    lower = feasible & (off == -1)
+    same = feasible & (off == 0)
+    coef[:, 1] = np.where(lower, one - t_w, 0.0)
+    coef[:, 2] = np.where(lower, t_w, np.where(same, one - t_w, 0.0))
+    coef[:, 3] = np.where(same, t_w, 0.0)
+    return coef
+
+
 def stage_numpy(
     j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost, i0, i1, j0, j1, tie_tol, j_out, pol_out
 ):

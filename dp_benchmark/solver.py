@@ -33,9 +33,14 @@ from dp_benchmark.kernels import (
     axis_index_weight,
     interp_cost_to_go,
     stage_kernel,
+    stage_kernel_stencil,
     stage_numpy,
+    stencil_coefficients,
 )
 from dp_benchmark.problem import REASON_NAMES, StageModel
+
+
+ROW_BLOCK = 4  # SOC rows per block of the stencil kernel
 
 
 class InfeasibleProblemError(ValueError):
@@ -408,25 +413,20 @@ def solve(
             u_hi = np.minimum(sk.u_hi, tt.u_last).astype(np.int32)
             u_hi = np.maximum(u_hi, u_lo)
             pol = policy[k] if policy is not None else scratch_pol
-            evaluations += int(
-                stage_fn(
-                    j_next,
-                    sk.s_idx,
-                    sk.s_w,
-                    u_lo,
-                    u_hi,
-                    tt.t_idx,
-                    tt.t_w,
-                    tt.t_cost,
-                    i0,
-                    i1,
-                    j0,
-                    j1,
-                    tie_tol,
-                    cost_to_go[k],
-                    pol,
+            coef = None
+            if kernel == "numba":
+                coef = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost)
+            if coef is not None:
+                ev = stage_kernel_stencil(
+                    j_next, sk.s_idx, sk.s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
+                    ROW_BLOCK, cost_to_go[k], pol,
                 )  # fmt: skip
-            )
+            else:
+                ev = stage_fn(
+                    j_next, sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_idx, tt.t_w, tt.t_cost,
+                    i0, i1, j0, j1, tie_tol, cost_to_go[k], pol,
+                )  # fmt: skip
+            evaluations += int(ev)
             _extend_rows(cost_to_go[k], axes.soc, i0, i1, j0, j1, f0, f1, slope)
             if not (cost_to_go[k, i0:i1, j0:j1] < INFEASIBLE).any():
                 reasons = tt.reason[:, j0]
