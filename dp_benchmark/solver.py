@@ -39,7 +39,6 @@ from dp_benchmark.kernels import (
 )
 from dp_benchmark.problem import REASON_NAMES, StageModel
 
-
 ROW_BLOCK = 4  # SOC rows per block of the stencil kernel
 
 
