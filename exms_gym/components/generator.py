@@ -54,11 +54,13 @@ frequency follows the slip, f = f0/(1 − s) with f0 = p·ω/(2π), so the solve
 rotor-frequency fraction u = −s/(1 − s) = |f_rotor|/f0 ∈ [0, 1), a monotone map of the
 generator branch s ∈ (−∞, 0]. Along u the electrical output (or the converted power)
 rises from its value at s = 0 to a maximum at the breakdown slip and falls after it.
-The breakdown is found for all points at once by a coarse scan of u followed by a
-golden-section search; the operating slip by a bracketed regula falsi (Illinois
-variant) between s = 0 and the breakdown slip, again for all points at once. Points
-that ask for more than the breakdown value are returned with ``feasible`` False and the
-breakdown point's (finite) values as placeholders.
+The breakdown is found for all points at once by a coarse scan of u (once per
+speed and temperature, denser when many targets share them) refined by successive
+parabolic interpolation with golden-section safeguards; the operating slip by a
+safeguarded secant iteration inside the scan's sign-change bracket, between s = 0 and
+the breakdown slip, again for all points at once. Points that ask for more than the
+breakdown value are returned with ``feasible`` False and the breakdown point's (finite)
+values as placeholders.
 
 Example:
 
@@ -82,10 +84,11 @@ __all__ = ["GeneratorPoint", "InductionGenerator"]
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 _N_SCAN = 8  # coarse samples of u in [0, 1) that bracket the breakdown
+_N_SCAN_SHARED = 64  # denser samples where many targets share one (speed, temperature)
 _MAX_PARABOLIC = 40  # breakdown refinement steps (convergence comes in ~10)
 _U_TOL = 1e-6  # breakdown u tolerance (the power error is second order in it)
 _U_MAX = 1.0 - 1e-9  # u = 1 is zero stator frequency
-_MAX_ITER = 100  # regula-falsi iterations (convergence comes in ~10)
+_MAX_ITER = 100  # secant iterations (convergence comes in ~5-10)
 _REL_TOL = 1e-12  # power residual, relative to max(|target|, 1 kW)
 
 
@@ -239,16 +242,16 @@ class InductionGenerator:
             v0=self._v_per_hz * f0,
         )
 
-    def _branch(self, c: _Circuit, objective) -> tuple[np.ndarray, np.ndarray]:
+    def _branch(self, c: _Circuit, objective, n_scan: int = _N_SCAN):
         """Knots of the rising (generator) branch of ``objective`` along u, for all points.
 
-        Returns ``(u_knots, p_knots)`` of shape ``(_N_SCAN + 1, n)``: the scan samples
-        u_j = j/_N_SCAN up to the best one, then the breakdown point (u_bd, p_bd) repeated,
+        Returns ``(u_knots, p_knots)`` of shape ``(n_scan + 1, n)``: the scan samples
+        u_j = j/n_scan up to the best one, then the breakdown point (u_bd, p_bd) repeated,
         so that both rows rise (weakly) along the first axis and the last row is the
         breakdown.
         """
         n = c.f0.size
-        u_s = np.append(np.arange(_N_SCAN) / _N_SCAN, _U_MAX)
+        u_s = np.append(np.arange(n_scan) / n_scan, _U_MAX)
         p_s = np.empty((u_s.size, n))
         for j, uj in enumerate(u_s):  # a fixed scan of u, each sample over all points
             p_s[j] = objective(c, np.full(n, uj), self._g_c)
@@ -265,8 +268,8 @@ class InductionGenerator:
     def _parabolic_max(self, c, objective, a, b, cc, fa, fb, fc):
         """Maximum of a unimodal ``objective`` bracketed by a < b < cc, f(b) >= f(a), f(cc).
 
-        Successive parabolic interpolation, safeguarded by a golden-section step into the
-        larger side whenever the vertex falls outside the bracket or too close to b.
+        Successive parabolic interpolation, with a golden-section step into the larger
+        side whenever the vertex falls outside the bracket, and every third step.
         Returns (u_max, f_max) for all points.
         """
         u_best, f_best = b.copy(), fb.copy()
@@ -316,7 +319,9 @@ class InductionGenerator:
         """The flat circuit over ``shape`` and the branch knots over ``shape``'s (ω, T) part."""
         shape_st = np.broadcast_shapes(speed.shape, temp.shape)
         c_st = self._circuit(speed, temp)
-        u_k, p_k = self._branch(c_st, objective)
+        # a denser scan narrows every bracket, and costs little when (ω, T) points are few
+        shared = np.prod(shape, dtype=float) >= _N_SCAN_SHARED * c_st.f0.size
+        u_k, p_k = self._branch(c_st, objective, _N_SCAN_SHARED if shared else _N_SCAN)
         idx = np.ravel(np.broadcast_to(np.arange(c_st.f0.size).reshape(shape_st), shape))
         return c_st.take(idx), u_k, p_k, idx
 
@@ -326,9 +331,15 @@ class InductionGenerator:
         Points above the breakdown come back at the breakdown u, flagged infeasible.
         """
         u_k, p_k, idx_st = knots
+        # k = the number of knots below the target (knots rise): a vectorized bisection
         k = np.zeros(target.size, dtype=np.intp)
-        for j in range(p_k.shape[0]):  # the knot interval holding the target
-            k += p_k[j, idx_st] < target
+        top = np.full(target.size, p_k.shape[0], dtype=np.intp)
+        for _ in range(int(np.ceil(np.log2(p_k.shape[0] + 1)))):
+            mid = (k + top) // 2
+            below = p_k[np.minimum(mid, p_k.shape[0] - 1), idx_st] < target
+            below &= mid < p_k.shape[0]
+            k = np.where(below, mid + 1, k)
+            top = np.where(below, top, mid)
         feasible = k < p_k.shape[0]
         hi_j = np.minimum(k, p_k.shape[0] - 1)
         lo_j = np.maximum(hi_j - 1, 0)
@@ -341,29 +352,40 @@ class InductionGenerator:
         pos = np.flatnonzero(~done)
         lo, hi, f_lo, f_hi = lo[pos], hi[pos], f_lo[pos], f_hi[pos]
         tgt, tl, cc = target[pos], tol[pos], c.take(pos)
-        side = np.zeros(pos.size, dtype=np.int8)
+        # safeguarded secant: the two latest iterates propose the next one; a proposal
+        # outside the sign-change bracket [lo, hi] is replaced by the bracket's midpoint
+        xp, fp, xc, fc = lo.copy(), f_lo.copy(), hi.copy(), f_hi.copy()
+        u_done, closed = hi.copy(), np.zeros(pos.size, dtype=bool)
         for _ in range(_MAX_ITER):
             if pos.size == 0:
                 break
-            x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-            x = np.minimum(np.maximum(x, lo), hi)  # round-off guard
+            df = fc - fp
+            ok = df != 0.0
+            x = xc - np.divide(fc * (xc - xp), df, out=np.zeros_like(df), where=ok)
+            inside = ok & (x > lo) & (x < hi)
+            x = np.where(inside, x, 0.5 * (lo + hi))
             fx = objective(cc, x, self._g_c) - tgt
             above = fx > 0.0
-            # Illinois: when the same end is kept twice, halve its residual
             below = ~above
-            np.multiply(f_lo, 0.5, out=f_lo, where=above & (side == 1))
-            np.multiply(f_hi, 0.5, out=f_hi, where=below & (side == -1))
             np.copyto(hi, x, where=above)
             np.copyto(f_hi, fx, where=above)
             np.copyto(lo, x, where=below)
             np.copyto(f_lo, fx, where=below)
-            side = above.view(np.int8) * 2 - 1
+            xp, fp, xc, fc = xc, fc, x, fx
             conv = (np.abs(fx) <= tl) | (hi - lo <= 4e-16)
-            u_out[pos[conv]] = x[conv]
-            if conv.any():  # shrink the working set to the open points
-                keep = np.flatnonzero(~conv)
+            np.copyto(u_done, x, where=conv & ~closed)
+            closed |= conv
+            n_open = closed.size - np.count_nonzero(closed)
+            if n_open == 0:
+                u_out[pos] = u_done
+                break
+            if n_open < 0.8 * closed.size:  # shrink the working set to the open points
+                u_out[pos] = u_done
+                keep = np.flatnonzero(~closed)
                 pos, cc, tgt, tl = pos[keep], cc.take(keep), tgt[keep], tl[keep]
-                lo, hi, f_lo, f_hi, side = lo[keep], hi[keep], f_lo[keep], f_hi[keep], side[keep]
+                lo, hi, f_lo, f_hi = lo[keep], hi[keep], f_lo[keep], f_hi[keep]
+                xp, fp, xc, fc = xp[keep], fp[keep], xc[keep], fc[keep]
+                u_done, closed = u_done[keep], closed[keep]
         else:  # pragma: no cover - the bracket closes within a few tens of steps
             raise RuntimeError("generator slip solve did not converge")
         return u_out, feasible
