@@ -144,6 +144,7 @@ def _step_batch(
     st,
     cmd,
     cmd_is_p_batt,
+    skip,
     p_req_all,
     mobs_all,
     bp,
@@ -161,7 +162,8 @@ def _step_batch(
     out,
     obs,
 ):
-    """Advance every row of ``st`` by one step; ``cmd`` is the action in [-1, 1] or P_batt."""
+    """Advance every row of ``st`` not in ``skip`` by one step; ``cmd`` is the action in
+    [-1, 1], or P_batt (W) when ``cmd_is_p_batt``."""
     lo_v = np.empty(4)
     hi_v = np.empty(3)
     lo_c = np.empty(4, np.int64)
@@ -169,6 +171,8 @@ def _step_batch(
     dt = ep[_E_DT]
     n_mobs = mobs_all.shape[1]
     for e in range(st.shape[0]):
+        if skip[e]:
+            continue
         soc = st[e, _S_SOC]
         t_c = st[e, _S_T]
         k = int(st[e, _S_K])
@@ -501,9 +505,11 @@ class EnvCore:
         row[:] = (soc0, self.t_gen_initial_c, 0.0, soc0, 0.0, 0.0,
                   self.mission_offsets[i], self.mission_steps[i])  # fmt: skip
 
-    def step(self, st, cmd, cmd_is_p_batt: bool, out, obs) -> None:
-        _step_batch(st, cmd, cmd_is_p_batt, self.p_req_all, self.mobs_all, *self.kernel_args[:9],
-                    self.ep, self.cs, self.cum_tab, out, obs)  # fmt: skip
+    def step(self, st, cmd, cmd_is_p_batt: bool, skip, out, obs) -> None:
+        _step_batch(
+            st, cmd, cmd_is_p_batt, skip, self.p_req_all, self.mobs_all, *self.kernel_args[:9],
+            self.ep, self.cs, self.cum_tab, out, obs,
+        )  # fmt: skip
 
     def observe(self, st, obs) -> None:
         _observe_batch(st, self.mobs_all, self.ep, obs)
@@ -556,7 +562,7 @@ class ExergyHEVEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(float32)`` of 6 + (number of horizons − 1) values (8 with the default three
+    ``Box(float32)`` of 6 + (number of horizons) values (9 with the default three
     horizons), each normalized by a declared bound and saturated at it:
 
     | Num | Observation | Normalization | Range | Unit |
@@ -618,7 +624,7 @@ class ExergyHEVEnv(gym.Env):
     >>> env = gym.make("ExergyHEV-v0", objective="fuel")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape, env.action_space
-    ((8,), Box(-1.0, 1.0, (1,), float32))
+    ((9,), Box(-1.0, 1.0, (1,), float32))
     >>> obs, reward, terminated, truncated, info = env.step(np.array([0.0], np.float32))
     >>> round(float(obs[0]), 4) >= 0.4, terminated, info["constraint"] in CONSTRAINT_NAMES
     (True, False, True)
@@ -642,6 +648,7 @@ class ExergyHEVEnv(gym.Env):
         self.exergy_terms = bool(exergy_terms)
         self._st = np.zeros((1, _N_STATE))
         self._cmd = np.zeros(1)
+        self._skip = np.zeros(1, np.bool_)
         self._out = np.zeros((1, _N_OUT))
         self._obs = np.zeros((1, self.core.n_obs), np.float32)
         self._started = False
@@ -696,7 +703,7 @@ class ExergyHEVEnv(gym.Env):
             raise RuntimeError("the mission has ended; call reset()")
         prev = (st[0, _S_SOC], st[0, _S_T]) if self.exergy_terms else None
         self._cmd[0] = cmd
-        self.core.step(st, self._cmd, is_p_batt, self._out, self._obs)
+        self.core.step(st, self._cmd, is_p_batt, self._skip, self._out, self._obs)
         o = self._out[0]
         info = dict(zip(INFO_KEYS, o[1:].tolist(), strict=True))
         info["constraint"] = CONSTRAINT_NAMES[int(o[22])]

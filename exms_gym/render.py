@@ -1,0 +1,98 @@
+"""The dashboard of ``ExergyHEV-v0``: power split, SOC, T_gen and cumulative cost.
+
+A callback object, not code inside ``step()``: the environment hands it each step's
+``info`` (:meth:`Dashboard.record`, a few array writes) and asks for a frame on
+``render()`` (:meth:`Dashboard.draw`, matplotlib on the Agg canvas for ``rgb_array``,
+a window for ``human``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exms_gym.maps import COST_UNIT
+
+__all__ = ["Dashboard"]
+
+_FIELDS = ("p_req_w", "p_gen_w", "p_batt_w", "soc", "t_gen_c", "cum_cost")
+
+
+class Dashboard:
+    """Histories of one episode and their figure (4 panels, ``width_px`` × ``height_px``)."""
+
+    def __init__(self, env, human: bool = False, width_px: int = 640, height_px: int = 480):
+        import matplotlib
+
+        if human and matplotlib.get_backend().lower() in ("agg", "pdf", "svg", "ps", "cairo"):
+            raise ValueError(
+                f"render_mode='human' needs an interactive matplotlib backend; the backend is "
+                f"{matplotlib.get_backend()!r} (no display). Use render_mode='rgb_array'."
+            )
+        self.env = env
+        self.human = human
+        self.width_px, self.height_px = width_px, height_px
+        n = int(env.core.mission_steps.max())
+        self._hist = np.full((len(_FIELDS), n), np.nan)
+        self._n = 0
+        self._fig = None
+
+    def reset(self) -> None:
+        self._hist[:] = np.nan
+        self._n = 0
+
+    def record(self, info: dict) -> None:
+        if self._n < self._hist.shape[1]:
+            for j, key in enumerate(_FIELDS):
+                self._hist[j, self._n] = info[key]
+            self._n += 1
+
+    def _figure(self):
+        if self._fig is None:
+            if self.human:
+                import matplotlib.pyplot as plt
+
+                self._fig = plt.figure(figsize=(self.width_px / 100, self.height_px / 100))
+            else:
+                from matplotlib.backends.backend_agg import FigureCanvasAgg
+                from matplotlib.figure import Figure
+
+                self._fig = Figure(figsize=(self.width_px / 100, self.height_px / 100), dpi=100)
+                FigureCanvasAgg(self._fig)
+        return self._fig
+
+    def draw(self):
+        fig = self._figure()
+        fig.clear()
+        h = self._hist[:, : self._n]
+        t = np.arange(self._n)
+        ax = fig.subplots(2, 2, sharex=True)
+        ax[0, 0].plot(t, h[0] / 1e3, label="P_req")
+        ax[0, 0].plot(t, h[1] / 1e3, label="P_gen")
+        ax[0, 0].plot(t, h[2] / 1e3, label="P_batt")
+        ax[0, 0].set_ylabel("power (kW)")
+        ax[0, 0].legend(loc="upper right", fontsize=6)
+        ax[0, 1].plot(t, h[3])
+        ax[0, 1].set_ylabel("SOC (-)")
+        ax[1, 0].plot(t, h[4])
+        ax[1, 0].set_ylabel("T_gen (°C)")
+        ax[1, 0].set_xlabel("t (s)")
+        unit = COST_UNIT[self.env.core.objective][1]
+        ax[1, 1].plot(t, h[5])
+        ax[1, 1].set_ylabel(f"cumulative {self.env.core.objective} ({unit})")
+        ax[1, 1].set_xlabel("t (s)")
+        fig.tight_layout()
+        if self.human:
+            import matplotlib.pyplot as plt
+
+            plt.pause(1.0 / self.env.metadata["render_fps"])
+            return None
+        fig.canvas.draw()
+        rgba = np.asarray(fig.canvas.buffer_rgba())
+        return np.ascontiguousarray(rgba[..., :3])
+
+    def close(self) -> None:
+        if self._fig is not None and self.human:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+        self._fig = None
