@@ -1,0 +1,543 @@
+"""Diesel engine: a mean-value energy and exergy model of a 260 kW, 10 L heavy-duty six.
+
+Paper §2.6 (Eq. 12, Table 1), Appendix C; DESIGN §3. The paper's engine model (its
+ref. [24], Pozzato, Rizzo, Onori 2021) has no public coefficients, so it is rebuilt here
+from standard pieces, each listed below, and calibrated to a heavy-duty diesel. Every
+quantity is a steady-state function of engine speed omega and brake torque tau,
+vectorized over any broadcast shape (:meth:`DieselEngine.evaluate`).
+
+Operating range. Speeds ``speed_min_rpm``..``speed_max_rpm``; brake torque from 0 to the
+full-load curve (linear in the ``full_load_*`` table) capped at the rated power,
+tau_fl(omega) = min(table, P_rated/omega). Outside the range a point is infeasible: its
+``feasible`` flag is False, ``speed_rpm`` and ``torque_nm`` echo the request and every
+other field holds the finite values of the nearest feasible point (speed clipped to the
+range, torque to [0, tau_fl]), for which the balances below still close.
+
+1. Friction and fuel (one mechanism, Table 1's FMEP and a Willans line):
+
+    S_p    = 2 S omega/(2 pi)                          mean piston speed
+    FMEP   = 1000 (C1 + C2 omega + C3 S_p^2)           Pa (C in kPa; Table 1)
+    P_fric = FMEP V_d omega/(4 pi)                     friction and pumping power
+    P_fuel = (P_eng + P_fric)/e(omega) = LHV m_f       Willans line, P_0 = P_fric
+
+with e(omega) linear in the ``willans_*`` table (held constant outside it). C1..C3 are a
+non-negative least-squares fit to the Willans intercepts of a 10 L, 261 kW map
+(P_0 = 7.0, 12.6, 16.1, 21.2 kW at 1200..2100 rpm, DESIGN §3), so the intercept and
+X_fric = -P_fric are the same friction. Peak brake efficiency is about 43 %.
+
+2. Air path (no EGR, x_EGR = 0 in Table 1). Boost rises with the fuel per cycle, the
+turbocharger's drive, normalised by its largest value on the full-load curve, L in [0, 1]:
+
+    PR   = p_im/P0 = 1 + (PR_max - 1) L^k
+    T_im = T0 + (T_im,fl - T0)(PR - 1)/(PR_max - 1)    after the intercooler
+    n_air = eta_v p_im V_d/(R T_im) omega/(4 pi)      mol/s, humid reference air
+    lambda = n_air f_O2 / (n_f (x + y/4))
+
+The intake air is the reference environment's composition (humid, inert rest as AR).
+
+3. In-cylinder state: an air-standard Seiliger cycle per operating point (Wahlström &
+Eriksson, Proc. IMechE D 225(7), 2011, §3.3), resolved over the closed part of the
+cycle, BDC -> TDC -> BDC, on ``n_crank`` crank angles clustered at TDC:
+
+    V(theta) = V_c + V_d1/2 (R_l + 1 - cos theta - sqrt(R_l^2 - sin^2 theta)),
+               V_c = V_d1/(r_c - 1), R_l = 2 l/S            slider-crank volume
+    compression  p V^n_c = const from (p_im, T_ivc) at BDC,
+                 T_ivc = p_im V_max/(n_tr R) (trapped fresh charge n_tr, warmed by
+                 residuals and walls so that it fills the cylinder)
+    at TDC       u(T_2v) = u(T_2) + x_cv q_f/n_tr           constant-volume heat release
+    after TDC    h(T_3) = h(T_2v) + (1 - x_cv) q_f/n_tr     constant-pressure heat release,
+                 while V < V_3 = V_c T_3/T_2v
+    expansion    p V^n_e = const to BDC
+
+with q_f the fuel energy per cylinder and cycle and u, h of the trapped air from the
+Cantera species data (:mod:`.thermo`). Wall heat from Woschni's correlation with its
+combustion term (Woschni 1967; Heywood, *Internal Combustion Engine Fundamentals*, 2nd
+ed., §12.4), in kPa, K, m/s:
+
+    h_c = k_W 3.26 B^-0.2 p^0.8 T^-0.55 w^0.8,
+    w = 2.28 S_p + C_2 (V_d1 T_ivc/(p_im V_max)) (p - p_mot)    (second term after TDC),
+    A(theta) = pi B^2/2 + 4 V/B,   dQ/dt = h_c A (T - T_w)
+
+integrated over the closed cycle: Q_cyl, the net wall heat (W, > 0 leaving the gas);
+p_mot is the motored (polytropic) pressure. The calibration constant k_W =
+``woschni_scale`` and the effective wall temperature T_w are set below.
+
+4. Mean in-cylinder temperature and pressure (Table 1's T_cyl, P_cyl): the entropic
+means over the crank angles at which heat leaves the gas (T > T_w),
+
+    T_cyl = Q_out / int_out(dQ/T),    P_cyl = int_out(p dQ/T) / int_out(dQ/T),
+
+and X_heat = (1 - T0/T_cyl)(-Q_cyl) transfers the net wall heat at that temperature.
+Why not Q_cyl / int(dQ/T) over the whole cycle, which would make X_heat the exact
+exergy of the two-way exchange: early in compression and late in expansion the gas is
+colder than the wall and takes heat back, and with that the whole-cycle ratio stops
+being a gas temperature (at light load it exceeds the cycle's peak temperature); used in
+X_comb it would understate the combustion irreversibility. The heat that the walls
+hand back at low temperature is netted at T_cyl, which makes |X_heat| slightly smaller
+than the exact two-way figure; the difference is booked as destruction in X_others.
+A first calibration (T_w = 450 K, k_W = 1, no combustion term) gave X_others > 0 at idle
+under either definition: the idle wall heat was larger than the idle exergy budget
+allows (see Calibration). The calibration below keeps X_others <= 0 over the whole map
+(a test).
+
+5. Exhaust: lean combustion C_xH_y + lambda (x + y/4)/f_O2 (air) -> products, per mole of
+fuel nu_E = nu_I + (CO2: +x, H2O: +y/2, O2: -(x + y/4)); the first law sets the exhaust
+enthalpy rise over the intake,
+
+    h_exh = P_fuel - P_eng - Q_cyl - P_fric
+          = n_E (h_E(T_exh) - h_E(T0)) - n_I (h_I(T_im) - h_I(T0))
+
+and T_exh follows by a vectorized Newton solve on the exhaust mixture's enthalpy. Fuel
+power = brake power + wall heat + friction heat + exhaust enthalpy rise, exactly.
+
+6. Exergy terms, in the form of the paper's Table 1 (signs: in > 0, out and destroyed < 0):
+
+    X_fuel   = phi LHV m_f                                      (Eq. 12, phi = 1.0616)
+    X_intake = n_I sum f_I (psi_ch + psi_ph(T_im))               (>= 0; psi_ch = 0 here)
+    X_work   = -P_eng
+    X_heat   = (1 - T0/T_cyl)(-Q_cyl)
+    X_exh    = -n_E sum f_E (psi_ch + psi_ph(T_exh))
+    X_comb   = -(T0/T_cyl) n_f [ g_f - x g_CO2 - (y/2) g_H2O + (x + y/4) g_O2
+               + lambda (x + y/4) (f_N2/f_O2) R T_cyl ln(f_N2,I/f_N2,E)        (+ AR alike)
+               + R T_cyl sum_{O2,CO2,H2O} (nu_I ln(f_I P_cyl/P0) - nu_E ln(f_E P_cyl/P0)) ]
+    X_fric   = -P_fric
+    X_others = -(X_fuel + X_intake + X_work + X_heat + X_exh + X_comb + X_fric)
+
+g at T_cyl (fuel: :class:`.thermo.Fuel`); the configured air's N2/O2 ratio replaces
+Table 1's 3.76. The bracket is the Gibbs energy released by burning the fuel with the
+trapped air at (T_cyl, P_cyl), so X_comb = -T0 S_gen of that reaction releasing its heat
+at T_cyl; X_others collects what the pieces above leave unexplained: heat release and
+gas-to-gas mixing away from T_cyl, the gas exchange, and the gap between the Willans
+fuel map and the ideal cycle.
+
+Calibration (values in the ``engine`` config section). The Willans line fixes the
+idle fuel (8.2 kW at 800 rpm, zero torque, of which 3.6 kW is friction), so the idle
+point has a small exergy budget: X_fuel - |X_fric| - |X_comb| leaves about 2 kW for heat
+and exhaust, and X_others <= 0 bounds the idle heat exergy near 1.8 kW (the paper's
+engine, whose map is not public, shows 2.4 kW). ``woschni_scale`` = 1.2, an effective wall
+temperature T_w = 570 K (TDC-weighted: piston crown and fire deck) and x_cv = 0.5 give:
+wall heat 18.6 % of fuel power and exhaust 840 K at rated power (2100 rpm), rising to
+37 % at full load and 800 rpm; min |X_heat| over the map 1.70 kW, at idle; X_others
+<= -0.15 kW everywhere. PR_max = 2.6 with k = 1.5 gives lambda 1.57..1.78 on the
+full-load curve and 24.6 at idle. Peak brake efficiency 43.4 %.
+
+Parameter | Unit | Default | Source
+--- | --- | --- | ---
+``rated_power_w`` | W | 260,000 | Paper §2
+``n_cylinders`` | - | 6 | DESIGN §3
+``bore_m``, ``stroke_m`` (B, S) | m | 0.125, 0.136 | DESIGN (10.0 L six)
+``conrod_m`` (l) | m | 0.220 | DESIGN
+``compression_ratio`` (r_c) | - | 17 | DESIGN (heavy-duty diesel)
+``speed_min_rpm``, ``speed_max_rpm`` | rpm | 800, 2100 | DESIGN §3
+``full_load_speed_rpm``, ``_torque_nm`` | rpm, N m | 6 points, 1,550 N m peak | DESIGN
+``willans_speed_rpm``, ``_efficiency`` (e) | rpm, - | 0.444..0.458 | DESIGN §3 (261 kW map)
+``fmep_c1_kpa``, ``_c2_kpa_s``, ``_c3_...`` (C1..C3) | kPa, s, s^2/m^2 | 11.84, 0.509, 0 | DESIGN
+``lhv_j_per_kg`` (LHV) | J/kg | 43.0e6 | DESIGN §3
+``fuel_carbon_atoms``, ``fuel_hydrogen_atoms`` (x, y) | - | 12, 23 | DESIGN §3 (C12H23)
+``volumetric_efficiency`` (eta_v) | - | 0.90 | DESIGN (turbocharged diesel)
+``boost_pressure_ratio_max`` (PR_max) | - | 2.6 | calibrated: lambda on the full-load curve
+``boost_load_exponent`` (k) | - | 1.5 | calibrated: lambda on the full-load curve
+``intake_temp_full_load_k`` (T_im,fl) | K | 325 | DESIGN (intercooler outlet)
+``constant_volume_fraction`` (x_cv) | - | 0.5 | calibrated (Seiliger, W&E 2011)
+``polytropic_compression``, ``_expansion`` (n_c, n_e) | - | 1.35, 1.30 | DESIGN (W&E 2011)
+``wall_temp_k`` (T_w) | K | 570 | calibrated: effective, TDC-weighted wall temperature
+``woschni_scale`` (k_W) | - | 1.2 | calibrated: wall heat at rated, heat exergy at idle
+``woschni_combustion_coeff_m_per_s_k`` (C_2) | m/(s K) | 3.24e-3 | Woschni 1967 (Heywood §12.4)
+Woschni constants | - | 3.26, 2.28 | Woschni 1967 (Heywood §12.4)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from exms_gym.components import thermo
+from exms_gym.components.thermo import AR, CO2, H2O, N2, O2, R_GAS
+from exms_gym.config import EngineConfig, ReferenceConfig
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+RPM_TO_RAD_S = 2.0 * np.pi / 60.0
+WOSCHNI_C = 3.26
+"""Woschni's constant, h in W/(m^2 K) with B in m, p in kPa, T in K, w in m/s."""
+WOSCHNI_SPEED_FACTOR = 2.28
+"""Characteristic gas velocity w = 2.28 S_p during compression and expansion (Woschni)."""
+_CHUNK = 8192
+_CRANK_CLUSTER = 3.0
+_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class EnginePoint:
+    """Engine operating point(s); every field is an array of the broadcast input shape.
+
+    Powers and exergy rates in W (exergy signs as the paper's: in > 0, out and destroyed
+    < 0), temperatures in K, ``p_cyl_bar`` in bar, ``fuel_g_s`` in g/s.
+    """
+
+    speed_rpm: FloatArray
+    torque_nm: FloatArray
+    p_eng_w: FloatArray
+    fuel_g_s: FloatArray
+    p_fuel_w: FloatArray
+    p_fric_w: FloatArray
+    q_cyl_w: FloatArray
+    h_exh_w: FloatArray
+    t_exh_k: FloatArray
+    x_fuel_w: FloatArray
+    x_intake_w: FloatArray
+    x_work_w: FloatArray
+    x_heat_w: FloatArray
+    x_exh_w: FloatArray
+    x_comb_w: FloatArray
+    x_fric_w: FloatArray
+    x_others_w: FloatArray
+    t_cyl_k: FloatArray
+    p_cyl_bar: FloatArray
+    lambda_: FloatArray
+    feasible: BoolArray
+
+    @property
+    def x_dest_w(self) -> FloatArray:
+        """Engine exergy destruction X_comb + X_fric + X_others (<= 0)."""
+        return self.x_comb_w + self.x_fric_w + self.x_others_w
+
+    def energy_residual_w(self) -> FloatArray:
+        """First law: P_fuel - P_eng - Q_cyl - P_fric - h_exh (zero to round-off)."""
+        return self.p_fuel_w - self.p_eng_w - self.q_cyl_w - self.p_fric_w - self.h_exh_w
+
+    def exergy_residual_w(self) -> FloatArray:
+        """Sum of all exergy terms (zero to round-off, X_others closing it)."""
+        return (
+            self.x_fuel_w
+            + self.x_intake_w
+            + self.x_work_w
+            + self.x_heat_w
+            + self.x_exh_w
+            + self.x_comb_w
+            + self.x_fric_w
+            + self.x_others_w
+        )
+
+    def as_dict(self) -> dict[str, FloatArray]:
+        """The fields under their ``engine_map.csv`` column names (``lambda_`` -> ``lambda``)."""
+        return {
+            ("lambda" if f.name == "lambda_" else f.name): getattr(self, f.name)
+            for f in fields(self)
+        }
+
+    def to_frame(self):  # -> pandas.DataFrame
+        """A flat table, one row per point (C order), with the CSV column names."""
+        import pandas as pd
+
+        return pd.DataFrame({k: np.ravel(v) for k, v in self.as_dict().items()})
+
+
+def _finite(name: str, x: ArrayLike) -> FloatArray:
+    arr = np.asarray(x, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        idx = tuple(np.argwhere(~np.isfinite(arr))[0])
+        raise ValueError(f"{name} must be finite, got {arr[idx]} at index {idx}")
+    return arr
+
+
+class DieselEngine:
+    """The 260 kW diesel as a static map of (speed, torque); see the module docstring.
+
+    Args:
+        cfg: the ``engine`` section.
+        reference: the ``reference`` section (T0, P0, reference environment).
+        n_crank: crank angles resolving the closed cycle (clustered at TDC).
+    """
+
+    def __init__(self, cfg: EngineConfig, reference: ReferenceConfig, n_crank: int = 72):
+        if n_crank < 16:
+            raise ValueError(f"n_crank must be at least 16, got {n_crank}")
+        self.cfg = cfg
+        self.env = thermo.ReferenceEnvironment.from_config(reference)
+        self.fuel = thermo.Fuel.from_config(cfg, self.env)
+        self.t0_k = self.env.t0_k
+        self.p0_pa = self.env.p0_pa
+        self.speed_min_rad_s = cfg.speed_min_rpm * RPM_TO_RAD_S
+        self.speed_max_rad_s = cfg.speed_max_rpm * RPM_TO_RAD_S
+        self.max_power_w = cfg.rated_power_w
+        self.displacement_m3 = cfg.displacement_m3
+        self._fl_speed = np.asarray(cfg.full_load_speed_rpm) * RPM_TO_RAD_S
+        self._fl_torque = np.asarray(cfg.full_load_torque_nm, dtype=np.float64)
+        self._we_speed = np.asarray(cfg.willans_speed_rpm) * RPM_TO_RAD_S
+        self._we_eff = np.asarray(cfg.willans_efficiency, dtype=np.float64)
+        if cfg.stroke_m >= 2.0 * cfg.conrod_m:
+            raise ValueError("conrod_m must exceed half the stroke (slider-crank geometry)")
+
+        # cylinder geometry on a crank grid clustered at TDC (midpoints, exact weights)
+        self._v_d1 = self.displacement_m3 / cfg.n_cylinders
+        self._v_c = self._v_d1 / (cfg.compression_ratio - 1.0)
+        self._v_max = self._v_c + self._v_d1
+        edges_u = np.linspace(-1.0, 1.0, n_crank + 1)
+        edges = np.pi * np.sinh(_CRANK_CLUSTER * edges_u) / np.sinh(_CRANK_CLUSTER)
+        self._theta = 0.5 * (edges[1:] + edges[:-1])
+        self._dtheta = np.diff(edges)
+        self._volume = self.cylinder_volume_m3(self._theta)
+        self._area = np.pi * cfg.bore_m**2 / 2.0 + 4.0 * self._volume / cfg.bore_m
+
+        # largest fuel energy per cycle on the full-load curve: the boost's full scale
+        w = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 401)
+        q = self.fuel_power_w(w, self.full_load_torque_nm(w)) * 4.0 * np.pi / w
+        self._q_cycle_max_j = float(q.max())
+
+    # ---- envelope -------------------------------------------------------------------
+    @property
+    def speed_range_rad_s(self) -> tuple[float, float]:
+        return self.speed_min_rad_s, self.speed_max_rad_s
+
+    def full_load_torque_nm(self, speed_rad_s: ArrayLike) -> FloatArray:
+        """Full-load brake torque (N m): the table, capped at rated power; 0 off the range."""
+        w = _finite("speed_rad_s", speed_rad_s)
+        table = np.interp(w, self._fl_speed, self._fl_torque)
+        cap = self.max_power_w / np.maximum(w, 1e-9)
+        inside = (w >= self.speed_min_rad_s * (1 - _RTOL)) & (
+            w <= self.speed_max_rad_s * (1 + _RTOL)
+        )
+        return np.where(inside, np.minimum(table, cap), 0.0)
+
+    def is_feasible(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> BoolArray:
+        """Speed within range, 0 <= torque <= full load, power <= rated."""
+        w = _finite("speed_rad_s", speed_rad_s)
+        tau = _finite("torque_nm", torque_nm)
+        w, tau = np.broadcast_arrays(w, tau)
+        inside = (w >= self.speed_min_rad_s * (1 - _RTOL)) & (
+            w <= self.speed_max_rad_s * (1 + _RTOL)
+        )
+        tau_max = self.full_load_torque_nm(w)
+        return (
+            inside
+            & (tau >= 0.0)
+            & (tau <= tau_max * (1 + _RTOL))
+            & (w * tau <= self.max_power_w * (1 + _RTOL))
+        )
+
+    # ---- friction and fuel ----------------------------------------------------------
+    def cylinder_volume_m3(self, theta_rad: ArrayLike) -> FloatArray:
+        """Slider-crank volume of one cylinder at crank angle theta (0 = TDC)."""
+        th = np.asarray(theta_rad, dtype=np.float64)
+        r_l = 2.0 * self.cfg.conrod_m / self.cfg.stroke_m
+        x = r_l + 1.0 - np.cos(th) - np.sqrt(r_l**2 - np.sin(th) ** 2)
+        return self._v_c + 0.5 * self._v_d1 * x
+
+    def piston_speed_m_s(self, speed_rad_s: ArrayLike) -> FloatArray:
+        """Mean piston speed S_p = 2 S n (m/s)."""
+        return self.cfg.stroke_m * np.asarray(speed_rad_s, dtype=np.float64) / np.pi
+
+    def fmep_pa(self, speed_rad_s: ArrayLike) -> FloatArray:
+        """FMEP = 1000 (C1 + C2 omega + C3 S_p^2), Pa (Table 1)."""
+        w = np.asarray(speed_rad_s, dtype=np.float64)
+        c = self.cfg
+        sp = self.piston_speed_m_s(w)
+        return 1000.0 * (c.fmep_c1_kpa + c.fmep_c2_kpa_s * w + c.fmep_c3_kpa_s2_per_m2 * sp**2)
+
+    def friction_power_w(self, speed_rad_s: ArrayLike) -> FloatArray:
+        """Friction and pumping power FMEP V_d omega/(4 pi), W: the Willans intercept."""
+        w = np.asarray(speed_rad_s, dtype=np.float64)
+        return self.fmep_pa(w) * self.displacement_m3 * w / (4.0 * np.pi)
+
+    def willans_efficiency(self, speed_rad_s: ArrayLike) -> FloatArray:
+        """Willans slope e(omega), linear in the table, constant beyond it."""
+        return np.interp(np.asarray(speed_rad_s, dtype=np.float64), self._we_speed, self._we_eff)
+
+    def fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
+        """LHV m_f = (P_eng + P_fric)/e(omega), W (no envelope check)."""
+        w = np.asarray(speed_rad_s, dtype=np.float64)
+        tau = np.asarray(torque_nm, dtype=np.float64)
+        return (w * tau + self.friction_power_w(w)) / self.willans_efficiency(w)
+
+    def exhaust_mole_fractions(self, lambda_: ArrayLike) -> FloatArray:
+        """Exhaust composition over :data:`.thermo.SPECIES`, shape ``lambda_.shape + (5,)``."""
+        lam = _finite("lambda_", lambda_)
+        if np.any(lam <= 1.0):
+            raise ValueError("lean combustion needs lambda > 1")
+        return self._exhaust_moles(lam)[1]
+
+    def _exhaust_moles(self, lam: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Moles per mole of fuel: intake nu_I, exhaust fractions f_E, exhaust nu_E."""
+        f_i = self.env.mole_fractions
+        x, y = self.fuel.x, self.fuel.y
+        n_i = lam * self.fuel.o2_per_fuel / f_i[O2]
+        nu_i = n_i[..., None] * f_i
+        change = np.zeros(5)
+        change[CO2], change[H2O], change[O2] = x, y / 2.0, -self.fuel.o2_per_fuel
+        nu_e = nu_i + change
+        return nu_i, nu_e / nu_e.sum(axis=-1, keepdims=True), nu_e
+
+    # ---- the map --------------------------------------------------------------------
+    def evaluate(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> EnginePoint:
+        """Every energy and exergy quantity at (speed, torque), over any broadcast shape.
+
+        Raises:
+            ValueError: a non-finite speed or torque.
+        """
+        w_req = _finite("speed_rad_s", speed_rad_s)
+        tau_req = _finite("torque_nm", torque_nm)
+        w_req, tau_req = np.broadcast_arrays(w_req, tau_req)
+        shape = w_req.shape
+        feasible = self.is_feasible(w_req, tau_req)
+        w = np.clip(w_req, self.speed_min_rad_s, self.speed_max_rad_s).ravel()
+        tau = np.clip(tau_req.ravel(), 0.0, self.full_load_torque_nm(w))
+        parts = [
+            self._evaluate_flat(w[i : i + _CHUNK], tau[i : i + _CHUNK])
+            for i in range(0, w.size, _CHUNK)
+        ]
+        out = {
+            k: (np.concatenate([p[k] for p in parts]) if parts else np.empty(0)).reshape(shape)
+            for k in (parts[0] if parts else self._evaluate_flat(w[:0], tau[:0]))
+        }
+        out["speed_rpm"] = w_req / RPM_TO_RAD_S
+        out["torque_nm"] = np.array(tau_req, dtype=np.float64)
+        return EnginePoint(**out, feasible=feasible)
+
+    def _evaluate_flat(self, w: FloatArray, tau: FloatArray) -> dict[str, FloatArray]:
+        c, env, fuel = self.cfg, self.env, self.fuel
+        t0, p0 = self.t0_k, self.p0_pa
+        f_i = env.mole_fractions
+
+        # 1. friction and fuel
+        p_eng = w * tau
+        p_fric = self.friction_power_w(w)
+        p_fuel = (p_eng + p_fric) / self.willans_efficiency(w)
+        m_f = p_fuel / c.lhv_j_per_kg
+        n_f = m_f / fuel.molar_mass_kg_per_mol
+
+        # 2. air path
+        q_cycle = p_fuel * 4.0 * np.pi / w
+        load = np.clip(q_cycle / self._q_cycle_max_j, 0.0, 1.0)
+        pr = 1.0 + (c.boost_pressure_ratio_max - 1.0) * load**c.boost_load_exponent
+        if c.boost_pressure_ratio_max > 1.0:
+            rise = (pr - 1.0) / (c.boost_pressure_ratio_max - 1.0)
+        else:
+            rise = np.zeros_like(pr)
+        t_im = t0 + (c.intake_temp_full_load_k - t0) * rise
+        p_im = p0 * pr
+        n_air = c.volumetric_efficiency * p_im * self.displacement_m3 / (R_GAS * t_im)
+        n_air = n_air * w / (4.0 * np.pi)
+        lam = n_air * f_i[O2] / (n_f * fuel.o2_per_fuel)
+        if np.any(lam <= 1.0):
+            raise RuntimeError(
+                f"the air path gives lambda = {lam.min():.3f} <= 1 somewhere: this lean-"
+                "combustion model needs more boost (boost_pressure_ratio_max) or less fuel"
+            )
+        nu_i, f_e, nu_e = self._exhaust_moles(lam)
+        n_exh = n_f * nu_e.sum(axis=-1)
+
+        # 3. Seiliger cycle, one cylinder, one cycle
+        n_tr = n_air * 4.0 * np.pi / (w * c.n_cylinders)
+        q_f = p_fuel * 4.0 * np.pi / (w * c.n_cylinders)
+        n_c, n_e = c.polytropic_compression, c.polytropic_expansion
+        t_ivc = p_im * self._v_max / (n_tr * R_GAS)
+        t2 = t_ivc * c.compression_ratio ** (n_c - 1.0)
+        p2 = p_im * c.compression_ratio**n_c
+        u2 = thermo.mixture_enthalpy_molar(t2, f_i) - R_GAS * t2
+        q_v = c.constant_volume_fraction * q_f / n_tr
+        t2v = thermo.solve_temperature(u2 + q_v, f_i, t2 + q_v / 25.0, constant_volume=True)
+        h2v = thermo.mixture_enthalpy_molar(t2v, f_i)
+        q_p = (1.0 - c.constant_volume_fraction) * q_f / n_tr
+        t3 = thermo.solve_temperature(h2v + q_p, f_i, t2v + q_p / 35.0)
+        p3 = p2 * t2v / t2
+        v3 = self._v_c * t3 / t2v
+        if np.any(v3 >= self._v_max):
+            raise RuntimeError("constant-pressure heat release outlasts the stroke")
+
+        # log T and log p over the crank grid, phase by phase (points x crank angles)
+        ln_v = np.log(self._volume)[None, :]
+        ln_vmax = np.log(self._v_max)
+        before = (self._theta < 0.0)[None, :]
+        burning = ~before & (self._volume[None, :] <= v3[:, None])
+        ln_mot = (ln_vmax - ln_v) * n_c + np.log(p_im)[:, None]  # motored pressure
+        ln_t = np.where(
+            before,
+            np.log(t_ivc)[:, None] + (n_c - 1.0) * (ln_vmax - ln_v),
+            np.where(
+                burning,
+                np.log(t2v / self._v_c)[:, None] + ln_v,
+                np.log(t3)[:, None] + (n_e - 1.0) * (np.log(v3)[:, None] - ln_v),
+            ),
+        )
+        ln_p = np.where(
+            before,
+            ln_mot,
+            np.log(p3)[:, None] + np.where(burning, 0.0, n_e * (np.log(v3)[:, None] - ln_v)),
+        )
+        t_gas = np.exp(ln_t)
+        p_gas = np.exp(ln_p)
+
+        # 4. Woschni wall heat; T_cyl, P_cyl as entropic means over the outgoing heat
+        fired = np.where(before, 0.0, np.maximum(p_gas - np.exp(ln_mot), 0.0))
+        w_gas = (WOSCHNI_SPEED_FACTOR * self.piston_speed_m_s(w))[:, None] + (
+            c.woschni_combustion_coeff_m_per_s_k
+            * (self._v_d1 * t_ivc / (p_im * self._v_max))[:, None]
+            * fired
+        )
+        coeff = c.woschni_scale * WOSCHNI_C * c.bore_m**-0.2 * 1000.0**-0.8
+        h_c = coeff * np.exp(0.8 * ln_p - 0.55 * ln_t + 0.8 * np.log(w_gas))
+        q_dot = h_c * self._area[None, :] * (t_gas - c.wall_temp_k)  # W, one cylinder
+        per_rad = c.n_cylinders / (4.0 * np.pi) * self._dtheta  # to W of the engine
+        q_cyl = np.sum(q_dot * per_rad, axis=1)
+        q_out = np.maximum(q_dot, 0.0) * per_rad
+        s_out = np.sum(q_out / t_gas, axis=1)
+        if np.any(q_cyl <= 0.0) or np.any(s_out <= 0.0):
+            raise RuntimeError("the wall heat must leave the gas (Q_cyl > 0) at every point")
+        t_cyl = np.sum(q_out, axis=1) / s_out
+        p_cyl = np.sum(q_out * p_gas / t_gas, axis=1) / s_out
+
+        # 5. exhaust
+        h_exh = p_fuel - p_eng - q_cyl - p_fric
+        h_in = n_air * (
+            thermo.mixture_enthalpy_molar(t_im, f_i) - thermo.mixture_enthalpy_molar(t0, f_i)
+        )
+        h_target = thermo.mixture_enthalpy_molar(t0, f_e) + (h_exh + h_in) / n_exh
+        t_exh = thermo.solve_temperature(h_target, f_e, np.full_like(w, 700.0))
+
+        # 6. exergy (Table 1)
+        x_fuel = fuel.exergy_factor * p_fuel
+        x_intake = n_air * env.flow_exergy_molar(t_im, np.broadcast_to(f_i, (w.size, 5)))
+        x_work = -p_eng
+        x_heat = (1.0 - t0 / t_cyl) * (-q_cyl)
+        x_exh = -n_exh * env.flow_exergy_molar(t_exh, f_e)
+        g = thermo.gibbs_molar(t_cyl)
+        standard = (
+            fuel.gibbs_molar(t_cyl)
+            - fuel.x * g[:, CO2]
+            - fuel.y / 2.0 * g[:, H2O]
+            + fuel.o2_per_fuel * g[:, O2]
+        )
+        rt = R_GAS * t_cyl
+        inert = sum(nu_i[:, k] * np.log(f_i[k] / f_e[:, k]) for k in (N2, AR))
+        active = sum(
+            nu_i[:, k] * np.log(f_i[k] * p_cyl / p0) - nu_e[:, k] * np.log(f_e[:, k] * p_cyl / p0)
+            for k in (O2, CO2, H2O)
+        )
+        x_comb = -(t0 / t_cyl) * n_f * (standard + rt * inert + rt * active)
+        x_fric = -p_fric
+        x_others = -(x_fuel + x_intake + x_work + x_heat + x_exh + x_comb + x_fric)
+
+        return {
+            "p_eng_w": p_eng,
+            "fuel_g_s": m_f * 1e3,
+            "p_fuel_w": p_fuel,
+            "p_fric_w": p_fric,
+            "q_cyl_w": q_cyl,
+            "h_exh_w": h_exh,
+            "t_exh_k": t_exh,
+            "x_fuel_w": x_fuel,
+            "x_intake_w": x_intake,
+            "x_work_w": x_work,
+            "x_heat_w": x_heat,
+            "x_exh_w": x_exh,
+            "x_comb_w": x_comb,
+            "x_fric_w": x_fric,
+            "x_others_w": x_others,
+            "t_cyl_k": t_cyl,
+            "p_cyl_bar": p_cyl / 1e5,
+            "lambda_": lam,
+        }
