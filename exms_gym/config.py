@@ -187,11 +187,13 @@ class EngineConfig(_Section):
     fuel_hydrogen_atoms: PositiveInt
     volumetric_efficiency: float = Field(gt=0.0, le=1.2)
     boost_pressure_ratio_max: float = Field(ge=1.0)
+    boost_load_exponent: float = Field(gt=0.0, le=5.0)
     intake_temp_full_load_k: PositiveFloat
     constant_volume_fraction: float = Field(ge=0.0, le=1.0)
     polytropic_compression: float = Field(gt=1.0, lt=1.67)
     polytropic_expansion: float = Field(gt=1.0, lt=1.67)
     wall_temp_k: PositiveFloat
+    woschni_combustion_coeff_m_per_s_k: NonNegativeFloat
     woschni_scale: PositiveFloat
 
     @model_validator(mode="after")

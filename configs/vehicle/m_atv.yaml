@@ -94,12 +94,14 @@ engine:
   fuel_hydrogen_atoms: {value: 23, source: "DESIGN §3 (diesel surrogate C12H23)"}
   volumetric_efficiency: {value: 0.90, source: "DESIGN: turbocharged diesel"}
   boost_pressure_ratio_max: {value: 2.6, source: "DESIGN: boost at full load, calibrated to lambda 1.4-1.8"}
+  boost_load_exponent: {value: 1.5, source: "Calibrated: boost ratio rise ~ (fuel per cycle / full-load maximum)^k, calibrated to lambda 1.4-1.8 along the full-load curve"}
   intake_temp_full_load_k: {value: 325.0, source: "DESIGN: after the intercooler at full load"}
-  constant_volume_fraction: {value: 0.3, source: "DESIGN: Seiliger cycle, share of heat release at constant volume (Wahlstrom & Eriksson 2011)"}
+  constant_volume_fraction: {value: 0.5, source: "Calibrated: share of the Seiliger cycle's heat release at constant volume (Wahlstrom & Eriksson 2011), set with wall_temp_k and woschni_scale so that wall heat is about 19 % of fuel power at rated power while X_others <= 0 at idle"}
   polytropic_compression: {value: 1.35, source: "DESIGN: Seiliger cycle (Wahlstrom & Eriksson 2011)"}
   polytropic_expansion: {value: 1.30, source: "DESIGN: Seiliger cycle (Wahlstrom & Eriksson 2011)"}
-  wall_temp_k: {value: 450.0, source: "DESIGN: mean cylinder wall temperature"}
-  woschni_scale: {value: 1.0, source: "DESIGN: calibration of Woschni's constant so that wall heat is 20-30 % of fuel power at rated"}
+  wall_temp_k: {value: 570.0, source: "Calibrated: effective wall temperature seen by the gas, weighted to TDC where piston crown and fire deck (about 500-650 K in heavy-duty diesels) take most of the heat; it sets the idle wall heat, bounded by X_others <= 0 (exergy budget of the Willans idle fuel)"}
+  woschni_combustion_coeff_m_per_s_k: {value: 3.24e-3, source: "Woschni 1967 (Heywood, ICE Fundamentals, §12.4): combustion-induced gas velocity C2 (V_d T_r/(p_r V_r))(p - p_mot), combustion and expansion"}
+  woschni_scale: {value: 1.2, source: "Calibrated: multiplier on Woschni's 3.26 (crank-resolved Seiliger cycle, with the combustion term) giving wall heat 18.6 % of fuel power and exhaust 840 K at rated power, 1.7 kW heat exergy at idle"}
 
 genset:
   n_node_temperatures: {value: 12, source: "Paper §3.5"}
