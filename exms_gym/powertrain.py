@@ -203,21 +203,44 @@ def _battery_grid(soc, p_batt, dt, bp, ocv_tab, r0_tab, out, reason):
 @nb.njit(cache=True)
 def _genset_grid(t_c, p_gen, dt, gp, tp, tables, coeffs, use_poly, cost_row, out, reason):
     for n in range(t_c.size):
-        res = _genset_elem(t_c[n], p_gen[n], dt, gp, tp, tables, coeffs, use_poly, cost_row)
-        for k in range(8):
-            out[k, n] = res[k]
-        reason[n] = res[8]
+        t1, c, f, xd, xh, loss, sp, tq, r = _genset_elem(
+            t_c[n], p_gen[n], dt, gp, tp, tables, coeffs, use_poly, cost_row
+        )
+        out[0, n] = t1
+        out[1, n] = c
+        out[2, n] = f
+        out[3, n] = xd
+        out[4, n] = xh
+        out[5, n] = loss
+        out[6, n] = sp
+        out[7, n] = tq
+        reason[n] = r
 
 
 @nb.njit(cache=True)
-def _step_elem(soc, t_c, p_batt, p_req, dt, bp, ocv_tab, r0_tab, gp, tp, tables, coeffs,
-               use_poly, cost_row):
+def _step_elem(
+    soc, t_c, p_batt, p_req, dt, bp, ocv_tab, r0_tab, gp, tp, tables, coeffs, use_poly, cost_row
+):
     soc_next, i_batt, i_cell, rb = _battery_elem(soc, p_batt, dt, bp, ocv_tab, r0_tab)
     p_gen, brake = _generator_power_elem(p_req, p_batt, tp[4])
     g = _genset_elem(t_c, p_gen, dt, gp, tp, tables, coeffs, use_poly, cost_row)
     reason = rb if rb != 0 else g[8]
-    return (soc_next, g[0], p_gen, brake, g[1], g[2], g[3], g[4], g[5], g[6], g[7],
-            i_batt, i_cell, reason)
+    return (
+        soc_next,
+        g[0],
+        p_gen,
+        brake,
+        g[1],
+        g[2],
+        g[3],
+        g[4],
+        g[5],
+        g[6],
+        g[7],
+        i_batt,
+        i_cell,
+        reason,
+    )
 
 
 # --- results -----------------------------------------------------------------------------
@@ -426,8 +449,9 @@ class Powertrain:
             reason=reason, terms=extra,
         )  # fmt: skip
 
-    def step_scalar(self, soc: float, t_gen_c: float, p_batt_w: float, p_req_w: float,
-                    dt_s: float = 1.0) -> tuple:
+    def step_scalar(
+        self, soc: float, t_gen_c: float, p_batt_w: float, p_req_w: float, dt_s: float = 1.0
+    ) -> tuple:
         """:meth:`step` for one point, compiled: a tuple in the order of ``STEP_FIELDS``
         followed by the reason code (the environment's hot path)."""
         return _step_elem(

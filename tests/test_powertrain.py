@@ -64,7 +64,7 @@ def test_battery_discharge_lowers_soc_and_current_follows_eq5(pt):
     ("soc", "p_batt", "reason"),
     [
         (0.6, 5e5, Reason.BATTERY_POWER),
-        (0.6, 120e3, Reason.CELL_CURRENT),
+        (0.6, 70e3, Reason.CELL_CURRENT),
         (0.6, -120e3, Reason.CELL_CURRENT),
         (0.4, 20e3, Reason.SOC_LOW),
         (0.8, -20e3, Reason.SOC_HIGH),
