@@ -353,6 +353,27 @@ class DieselEngine:
         tau = np.asarray(torque_nm, dtype=np.float64)
         return (w * tau + self.friction_power_w(w)) / self.willans_efficiency(w)
 
+    def air_path(
+        self, speed_rad_s: ArrayLike, p_fuel_w: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Intake manifold pressure (Pa), temperature (K) and air flow (mol/s).
+
+        Boost rises with the fuel energy per cycle, normalised by its full-load maximum.
+        """
+        c = self.cfg
+        w = np.asarray(speed_rad_s, dtype=np.float64)
+        q_cycle = np.asarray(p_fuel_w, dtype=np.float64) * 4.0 * np.pi / w
+        load = np.clip(q_cycle / self._q_cycle_max_j, 0.0, 1.0)
+        pr = 1.0 + (c.boost_pressure_ratio_max - 1.0) * load**c.boost_load_exponent
+        if c.boost_pressure_ratio_max > 1.0:
+            rise = (pr - 1.0) / (c.boost_pressure_ratio_max - 1.0)
+        else:
+            rise = np.zeros_like(pr)
+        t_im = self.t0_k + (c.intake_temp_full_load_k - self.t0_k) * rise
+        p_im = self.p0_pa * pr
+        n_air = c.volumetric_efficiency * p_im * self.displacement_m3 / (R_GAS * t_im)
+        return p_im, t_im, n_air * w / (4.0 * np.pi)
+
     def exhaust_mole_fractions(self, lambda_: ArrayLike) -> FloatArray:
         """Exhaust composition over :data:`.thermo.SPECIES`, shape ``lambda_.shape + (5,)``."""
         lam = _finite("lambda_", lambda_)
@@ -410,17 +431,7 @@ class DieselEngine:
         n_f = m_f / fuel.molar_mass_kg_per_mol
 
         # 2. air path
-        q_cycle = p_fuel * 4.0 * np.pi / w
-        load = np.clip(q_cycle / self._q_cycle_max_j, 0.0, 1.0)
-        pr = 1.0 + (c.boost_pressure_ratio_max - 1.0) * load**c.boost_load_exponent
-        if c.boost_pressure_ratio_max > 1.0:
-            rise = (pr - 1.0) / (c.boost_pressure_ratio_max - 1.0)
-        else:
-            rise = np.zeros_like(pr)
-        t_im = t0 + (c.intake_temp_full_load_k - t0) * rise
-        p_im = p0 * pr
-        n_air = c.volumetric_efficiency * p_im * self.displacement_m3 / (R_GAS * t_im)
-        n_air = n_air * w / (4.0 * np.pi)
+        p_im, t_im, n_air = self.air_path(w, p_fuel)
         lam = n_air * f_i[O2] / (n_f * fuel.o2_per_fuel)
         if np.any(lam <= 1.0):
             raise RuntimeError(

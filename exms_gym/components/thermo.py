@@ -281,8 +281,9 @@ def solve_temperature(
     """Temperature at which a mixture has the given molar enthalpy (or internal energy).
 
     Vectorized Newton on h(T) = target (cp = dh/dT), or on u(T) = h - R T with
-    ``constant_volume``; every point iterates together until all have converged.
-    Raises if a point leaves the data's range or does not converge.
+    ``constant_volume``; every point iterates together until all have converged, the
+    iterates held within the data's range. Raises where the target lies outside that
+    range, or if the iteration does not converge.
     """
     x = _fractions(f)
     target = np.asarray(h_target_j_per_mol, dtype=np.float64)
@@ -298,14 +299,18 @@ def solve_temperature(
             h = h - R_GAS * t
             cp = cp - R_GAS
         step = (h - target) / cp
-        t = t - step
-        bad = ~np.isfinite(t) | (t < T_MIN_K) | (t > T_MAX_K)
-        if np.any(bad):
-            raise ValueError(
-                f"temperature solve left the species data range [{T_MIN_K}, {T_MAX_K}] K "
-                f"at {np.count_nonzero(bad)} point(s)"
-            )
-        if np.max(np.abs(step), initial=0.0) < tol_k:
+        if not np.all(np.isfinite(step)):
+            raise ValueError("temperature solve needs finite target enthalpies")
+        t_new = np.clip(t - step, T_MIN_K, T_MAX_K)
+        moved = np.abs(t_new - t)
+        t = t_new
+        if np.max(moved, initial=0.0) < tol_k:
+            stuck = np.abs(step) > 1e3 * tol_k  # converged onto a bound, target beyond it
+            if np.any(stuck):
+                raise ValueError(
+                    f"temperature solve: {np.count_nonzero(stuck)} target(s) lie outside "
+                    f"the species data range [{T_MIN_K}, {T_MAX_K}] K"
+                )
             return t
     raise RuntimeError(f"temperature solve did not converge in {max_iter} iterations")
 
