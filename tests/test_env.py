@@ -216,3 +216,25 @@ def test_rgb_array_dashboard(pts):
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.std() > 0  # something is drawn
     env.close()
+
+
+@pytest.mark.parametrize("objective", ["fuel", "heat_exergy"])
+def test_replaying_the_dp_optimum_reproduces_it(pts, short_csv, objective):
+    """The DP's optimal P_batt sequence, replayed through step_p_batt, gives the DP's
+    trajectory and objective within 0.1 %."""
+    from dp_benchmark.grid import DPGrid
+    from dp_benchmark.problem import PowertrainStageModel
+    from dp_benchmark.solver import solve
+
+    env = make(pts, objective, missions=str(short_csv))
+    env.reset(seed=0)
+    p_req = env.core.p_req_all[: env.core.mission_steps[0]]
+    model = PowertrainStageModel(pts[objective], p_req)
+    sol = solve(model, DPGrid(d_soc=0.001, d_temp_c=2.0, d_p_batt_w=1000.0))
+    for k, p_batt in enumerate(sol.p_batt_w):
+        _, _, term, _, info = env.step_p_batt(float(p_batt))
+        assert info["constraint"] == "ok"
+        assert info["soc"] == pytest.approx(sol.soc[k + 1], rel=1e-3)
+        assert info["t_gen_c"] == pytest.approx(sol.t_gen_c[k + 1], rel=1e-3)
+    assert term
+    assert info["cum_cost"] == pytest.approx(sol.forward_cost, rel=1e-3)
