@@ -184,7 +184,7 @@ def compare_cmd(
         "",
         f"Machine: {mach['cpu']}, {mach['cores']} cores, {mach['memory_gb']:.0f} GB",
         "",
-        "| objective | solve time [s] | evaluations/s | fuel [kg] | |X_dest| [MJ] | |X_heat| [MJ] |",
+        "| objective | solve time [s] | evaluations/s | fuel [kg] | X_dest [MJ] | X_heat [MJ] |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for s in summaries:
