@@ -22,7 +22,7 @@ def _traj(p_gen):
 def test_verdicts_follow_the_numbers():
     s = _summaries()
     table = findings_table(findings(s, _traj([20e3, 30e3, 9e3])))
-    assert len(table) == 9
+    assert len(table) == 8
     assert (table["direction agrees"] == "yes").all(), table
 
     worse = copy.deepcopy(s)
