@@ -141,10 +141,12 @@ def test_stream_exergy_equals_the_table_1_sum():
 @settings(max_examples=40, deadline=None)
 @given(x=compositions, t=st.floats(250.0, 3400.0))
 def test_temperature_solve_inverts_enthalpy_and_internal_energy(x, t):
+    # to 1e-3 K: at the 1000 K branch joint the data's own step (~5 mJ/mol) allows a few 1e-5 K
     h = th.mixture_enthalpy_molar(t, x)
-    assert th.solve_temperature(h, x) == pytest.approx(t, rel=1e-10)
+    assert th.solve_temperature(h, x) == pytest.approx(t, rel=1e-10, abs=1e-3)
     u = h - th.R_GAS * t
-    assert th.solve_temperature(u, x, 600.0, constant_volume=True) == pytest.approx(t, rel=1e-10)
+    t_u = th.solve_temperature(u, x, 600.0, constant_volume=True)
+    assert t_u == pytest.approx(t, rel=1e-10, abs=1e-3)
 
 
 def test_temperature_solve_refuses_an_unreachable_target():

@@ -103,12 +103,12 @@ power = brake power + wall heat + friction heat + exhaust enthalpy rise, exactly
     X_fric   = -P_fric
     X_others = -(X_fuel + X_intake + X_work + X_heat + X_exh + X_comb + X_fric)
 
-g at T_cyl (fuel: :class:`.thermo.Fuel`); the configured air's N2/O2 ratio replaces
-Table 1's 3.76. The bracket is the Gibbs energy released by burning the fuel with the
-trapped air at (T_cyl, P_cyl), so X_comb = -T0 S_gen of that reaction releasing its heat
-at T_cyl; X_others collects what the pieces above leave unexplained: heat release and
-gas-to-gas mixing away from T_cyl, the gas exchange, and the gap between the Willans
-fuel map and the ideal cycle.
+g at T_cyl (fuel: :class:`.thermo.Fuel`) and P0 read as the g's standard pressure
+P° = 1 bar; the configured air's N2/O2 ratio replaces Table 1's 3.76. The bracket is the
+Gibbs energy released by burning the fuel with the trapped air at (T_cyl, P_cyl), so
+X_comb = -T0 S_gen of that reaction releasing its heat at T_cyl. X_others collects what
+the pieces above leave unexplained: heat release and gas-to-gas mixing away from T_cyl,
+the gas exchange, and the gap between the Willans fuel map and the ideal cycle.
 
 Calibration (values in the ``engine`` config section). The Willans line fixes the
 idle fuel (8.2 kW at 800 rpm, zero torque, of which 3.6 kW is friction), so the idle
@@ -251,6 +251,18 @@ class DieselEngine:
         cfg: the ``engine`` section.
         reference: the ``reference`` section (T0, P0, reference environment).
         n_crank: crank angles resolving the closed cycle (clustered at TDC).
+
+    Example:
+        >>> from exms_gym.config import load_vehicle_config
+        >>> cfg = load_vehicle_config()
+        >>> engine = DieselEngine(cfg.engine, cfg.reference)
+        >>> p = engine.evaluate(1800 * RPM_TO_RAD_S, 1000.0)
+        >>> bool(p.feasible), round(float(p.p_eng_w) / 1e3, 1)
+        (True, 188.5)
+        >>> round(float(p.p_eng_w / p.p_fuel_w), 3)  # brake efficiency
+        0.42
+        >>> abs(float(p.exergy_residual_w())) < 1e-6
+        True
     """
 
     def __init__(self, cfg: EngineConfig, reference: ReferenceConfig, n_crank: int = 72):
@@ -420,7 +432,7 @@ class DieselEngine:
 
     def _evaluate_flat(self, w: FloatArray, tau: FloatArray) -> dict[str, FloatArray]:
         c, env, fuel = self.cfg, self.env, self.fuel
-        t0, p0 = self.t0_k, self.p0_pa
+        t0 = self.t0_k
         f_i = env.mole_fractions
 
         # 1. friction and fuel
@@ -524,8 +536,11 @@ class DieselEngine:
         )
         rt = R_GAS * t_cyl
         inert = sum(nu_i[:, k] * np.log(f_i[k] / f_e[:, k]) for k in (N2, AR))
+        p_std = thermo.STANDARD_PRESSURE_PA
+        # Table 1's P0 in ln(f P_cyl/P0) is the standard pressure of its g°: P° = 1 bar
         active = sum(
-            nu_i[:, k] * np.log(f_i[k] * p_cyl / p0) - nu_e[:, k] * np.log(f_e[:, k] * p_cyl / p0)
+            nu_i[:, k] * np.log(f_i[k] * p_cyl / p_std)
+            - nu_e[:, k] * np.log(f_e[:, k] * p_cyl / p_std)
             for k in (O2, CO2, H2O)
         )
         x_comb = -(t0 / t_cyl) * n_f * (standard + rt * inert + rt * active)

@@ -50,7 +50,7 @@ ch. 2),
     mu0_sigma = g°_sigma(T0) + R T0 ln f0_sigma,
 
 so g_f(T0) = eps_ch - (x + y/4) mu0_O2 + x mu0_CO2 + (y/2) mu0_H2O and
-s_f(T0) = (h_f(T0) - g_f(T0))/T0 (about 516 J/(mol K) for C12H23, between the liquid
+s_f(T0) = (h_f(T0) - g_f(T0))/T0 (about 515 J/(mol K) for C12H23, between the liquid
 and vapour entropies of n-dodecane, 490 and 625 J/(mol K)). This choice makes Eq. (12)
 and Table 1's combustion term use one and the same fuel, so the engine's exergy balance
 is consistent. Above T0 the fuel's enthalpy and entropy rise as those of gaseous
