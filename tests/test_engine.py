@@ -6,6 +6,8 @@ from dataclasses import fields
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from exms_gym.components import thermo as th
 from exms_gym.components.engine import RPM_TO_RAD_S, DieselEngine, EnginePoint
@@ -292,3 +294,16 @@ def test_calibration_is_a_config_matter():
     assert float(more.t_exh_k) < float(base.t_exh_k)  # the first law moves the rest
     with pytest.raises(ValueError, match="n_crank"):
         DieselEngine(CFG.engine, CFG.reference, n_crank=4)
+
+
+@settings(max_examples=30, deadline=None)
+@given(rpm=st.floats(800.0, 2100.0), load=st.floats(0.0, 1.0))
+def test_balances_and_signs_hold_anywhere_in_the_envelope(rpm, load):
+    w = rpm * RPM_TO_RAD_S
+    p = ENGINE.evaluate(w, load * ENGINE.full_load_torque_nm(w))
+    assert bool(p.feasible)
+    assert abs(float(p.energy_residual_w())) <= 1e-9 * float(p.p_fuel_w)
+    assert abs(float(p.exergy_residual_w())) <= 1e-9 * float(p.x_fuel_w)
+    for name in ("x_comb_w", "x_fric_w", "x_others_w", "x_heat_w", "x_exh_w"):
+        assert float(getattr(p, name)) < 0.0, name
+    assert float(p.lambda_) > 1.0 and float(p.t_exh_k) > ENGINE.t0_k
