@@ -1,0 +1,276 @@
+"""Evaluate online policies against the DP optimum, mission by mission and objective by objective.
+
+Every policy runs one episode of ``ExergyHEV-v0`` per mission and objective
+(:func:`agents.policies.base.simulate`); the DP reference is the DP's optimal P_batt
+sequence (``dp_benchmark``, the quick grid by default) replayed in the same environment
+(``step_p_batt``), so that every number comes from one model.
+
+SOC correction: a run that ends at SOC_f ≠ SOC_0 is charged (or credited) the
+electrochemical energy Q_batt ∫_{SOC_f}^{SOC_0} OCV dSOC at the genset's best running cost
+per electrical joule along the objective's operating line at T0
+(:class:`exms_gym.soc_correction.SocCorrection`, the environment's terminal term, so the
+undiscounted return equals minus the corrected cost over the reward scale). The gap is
+
+    gap_to_dp_pct = 100 (J_policy,corrected - J_DP,corrected) / J_DP,corrected
+
+A negative gap means the policy beat the DP *on its grid*: the quick grid's
+discretization (ΔSOC 0.1 %, ΔP_batt 1 kW) costs the DP some optimality.
+
+``results.csv`` columns: mission, objective, policy, fuel_kg, exergy_destruction_mj,
+heat_exergy_mj, soc_final, objective_value, objective_value_soc_corrected (kg for fuel,
+MJ for the exergy objectives), gap_to_dp_pct, wall_time_s.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.policies.base import Policy, PolicyError, Trajectory, make_env, simulate
+
+__all__ = [
+    "BUILTIN_POLICIES",
+    "DPReference",
+    "RESULT_COLUMNS",
+    "dp_reference",
+    "evaluate",
+    "make_policy",
+    "objective_units",
+    "result_row",
+]
+
+BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac")
+RESULT_COLUMNS = (
+    "mission", "objective", "policy", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
+    "soc_final", "objective_value", "objective_value_soc_corrected", "gap_to_dp_pct",
+    "wall_time_s",
+)  # fmt: skip
+
+
+def objective_units(objective: str) -> tuple[str, float]:
+    """Reporting unit of an objective and the factor from SI (kg stays kg, J to MJ)."""
+    return ("kg", 1.0) if objective == "fuel" else ("MJ", 1e-6)
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("EXMS_CACHE", Path.home() / ".cache" / "exms")) / "dp"
+
+
+@dataclass(frozen=True)
+class DPReference:
+    """The DP optimum replayed in the environment."""
+
+    trajectory: Trajectory
+    soc_corrected: float  # objective, SI, SOC-corrected
+    solve_time_s: float
+    grid: str
+    cached: bool
+
+
+def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> DPReference:
+    """Solve (or load from the cache) the DP of ``pt.objective`` on ``mission``.
+
+    The cache (``$EXMS_CACHE/dp``, default ``~/.cache/exms/dp``) keys the optimal P_batt
+    sequence by the demand, the objective, the cost representation, the grid file's
+    content and the vehicle config's digest.
+    """
+    from dp_benchmark.grid import load_grid
+    from dp_benchmark.problem import PowertrainStageModel
+    from dp_benchmark.solver import solve
+    from exms_gym.soc_correction import SocCorrection
+
+    env = make_env(pt, mission)
+    p_req = env.unwrapped.core.p_req_all[: int(env.unwrapped.core.mission_steps[0])]
+    g = load_grid(grid)
+    key = hashlib.sha256(
+        json.dumps([pt.objective, pt.costs, pt.cfg.digest(), repr(g)]).encode()
+        + np.ascontiguousarray(p_req).tobytes()
+    ).hexdigest()[:20]
+    file = _cache_dir() / f"{key}.npz"
+    cached = cache and file.is_file()
+    if cached:
+        with np.load(file) as z:
+            p_batt, solve_s = z["p_batt_w"], float(z["solve_time_s"])
+    else:
+        t0 = time.perf_counter()
+        sol = solve(PowertrainStageModel(pt, p_req), g, store_policy=False)
+        solve_s = time.perf_counter() - t0
+        p_batt = np.asarray(sol.p_batt_w, float)
+        if cache:
+            file.parent.mkdir(parents=True, exist_ok=True)
+            np.savez(file, p_batt_w=p_batt, solve_time_s=solve_s)
+    tr = replay(env, p_batt, name="dp")
+    tr.wall_time_s = solve_s
+    corr = SocCorrection.from_powertrain(pt)
+    j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
+    return DPReference(tr, j, solve_s, str(grid), cached)
+
+
+class _PBattEnv:
+    """An environment seen through ``step_p_batt``: each step takes the next P_batt."""
+
+    def __init__(self, env, p_batt_w: np.ndarray):
+        self.env, self.unwrapped = env, env.unwrapped
+        self._seq = iter(np.asarray(p_batt_w, float))
+
+    def reset(self, seed=None):
+        return self.env.reset(seed=seed)
+
+    def step(self, action):
+        return self.unwrapped.step_p_batt(next(self._seq))
+
+
+class _Hold(Policy):
+    def act(self, inp):
+        return np.zeros(1, np.float32)
+
+
+def replay(env, p_batt_w: np.ndarray, name: str = "dp") -> Trajectory:
+    """A P_batt sequence (the DP's) run in the environment, recorded as a trajectory.
+
+    The recorded ``action`` column is meaningless (zeros): the commands are P_batt."""
+    pol = _Hold()
+    pol.name, pol.objective = name, env.unwrapped.pt.objective
+    return simulate(pol, _PBattEnv(env, p_batt_w))
+
+
+def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None) -> Policy:
+    """A policy by name (see :data:`BUILTIN_POLICIES`, except ``dp``) or a model file.
+
+    ``ecms`` is tuned on ``mission`` by bisection (its factor goes into ``tuned``);
+    ``ppo``/``sac`` load the shipped model of ``pt.objective``.
+    """
+    from agents.policies.ecms import ECMS, AdaptiveECMS, tune_ecms
+    from agents.policies.rl import RLPolicy, shipped_policy_dir
+    from agents.policies.rule_based import PowerFollower, Thermostat
+
+    if name == "thermostat":
+        return Thermostat(pt)
+    if name == "power_follower":
+        return PowerFollower(pt)
+    if name == "ecms":
+        t = tune_ecms(pt, mission)
+        if tuned is not None:
+            tuned["s"], tuned["within_tolerance"] = t.s, t.within_tolerance
+        return ECMS(pt, t.s)
+    if name == "aecms":
+        return AdaptiveECMS(pt)
+    if name in ("ppo", "sac"):
+        folder = shipped_policy_dir(name, pt.objective)
+        if not (folder / "model.zip").is_file():
+            raise PolicyError(f"no shipped {name.upper()} model for {pt.objective} ({folder})")
+        return RLPolicy(folder)
+    if name.endswith(".zip") or Path(name).is_dir():
+        pol = RLPolicy(name)
+        pol.name = Path(name).stem if name.endswith(".zip") else Path(name).name
+        return pol
+    raise PolicyError(f"unknown policy {name!r}; expected one of {BUILTIN_POLICIES} or FILE.zip")
+
+
+def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | None) -> dict:
+    unit, f = objective_units(tr.objective)
+    gap = (
+        100.0 * (corrected_si - dp_corrected_si) / dp_corrected_si
+        if dp_corrected_si is not None
+        else float("nan")
+    )
+    return {
+        "mission": tr.mission,
+        "objective": tr.objective,
+        "policy": tr.policy,
+        "fuel_kg": tr.fuel_kg,
+        "exergy_destruction_mj": tr.exergy_destruction_mj,
+        "heat_exergy_mj": tr.heat_exergy_mj,
+        "soc_final": tr.soc_final,
+        "objective_value": tr.objective_value * f,
+        "objective_value_soc_corrected": corrected_si * f,
+        "gap_to_dp_pct": gap,
+        "wall_time_s": tr.wall_time_s,
+    }
+
+
+def evaluate(
+    policies: list[str],
+    missions: list[str],
+    objectives: list[str],
+    out: str | Path,
+    *,
+    grid: str = "quick",
+    figures: bool = True,
+    progress: bool = True,
+):
+    """Run every policy on every mission and objective; write results.csv, trajectories,
+    figures and report.html into ``out``. Returns the results as a DataFrame."""
+    import pandas as pd
+
+    from exms_gym.powertrain import OBJECTIVES, Powertrain
+    from exms_gym.soc_correction import SocCorrection
+
+    for o in objectives:
+        if o not in OBJECTIVES:
+            raise PolicyError(f"unknown objective {o!r}; expected one of {OBJECTIVES}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    notes: dict[str, Any] = {"grid": grid, "tuned": {}}
+    trajs: dict[tuple[str, str], list[Trajectory]] = {}
+    for objective in objectives:
+        pt = Powertrain(objective=objective)
+        corr = SocCorrection.from_powertrain(pt)
+        for mission in missions:
+            env = make_env(pt, mission)
+            name = env.unwrapped.mission_name
+            dp = dp_reference(pt, mission, grid) if "dp" in policies else None
+            dp_j = dp.soc_corrected if dp is not None else None
+            runs = []
+            if dp is not None:
+                dp.trajectory.mission = name
+                rows.append(result_row(dp.trajectory, dp_j, dp_j))
+                runs.append(dp.trajectory)
+            for pname in policies:
+                if pname == "dp":
+                    continue
+                tuned: dict[str, Any] = {}
+                t0 = time.perf_counter()
+                pol = make_policy(pname, pt, mission, tuned)
+                setup = time.perf_counter() - t0
+                tr = simulate(pol, env)
+                tr.wall_time_s += setup
+                tr.mission = name
+                j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
+                rows.append(result_row(tr, j, dp_j))
+                runs.append(tr)
+                if tuned:
+                    notes["tuned"][f"{name}/{objective}/{pol.name}"] = tuned
+                if progress:
+                    r = rows[-1]
+                    j_c, gap = r["objective_value_soc_corrected"], r["gap_to_dp_pct"]
+                    print(
+                        f"{name:>20} {objective:>18} {tr.policy:>15}: {j_c:.4f}, gap {gap:+.2f} %"
+                    )
+            trajs[(name, objective)] = runs
+            _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", runs)
+    df = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+    df.to_csv(out / "results.csv", index=False)
+    (out / "notes.json").write_text(json.dumps(notes, indent=2))
+    if figures:
+        from agents.report_eval import write_report
+
+        write_report(out, df, trajs, notes)
+    return df
+
+
+def _save_trajectories(file: Path, runs: list[Trajectory]) -> None:
+    file.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {}
+    for tr in runs:
+        for key in ("p_req_w", "p_gen_w", "p_batt_w", "soc", "t_gen_c", "cost"):
+            arrays[f"{tr.policy}__{key}"] = getattr(tr, key)
+    np.savez_compressed(file, **arrays)

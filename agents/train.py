@@ -1,0 +1,330 @@
+"""Train PPO or SAC on ``ExergyHEV-v0`` with stable-baselines3.
+
+Hyperparameters come from ``configs/agents/<algo>.yaml`` in rl-zoo3's format: a mapping
+keyed by environment id, with ``n_timesteps``, ``policy``, ``n_envs``, ``normalize``
+(``true``, ``false`` or rl-zoo3's string ``"{'norm_obs': True, 'norm_reward': False}"``),
+``policy_kwargs`` (rl-zoo3's string ``"dict(net_arch=[64, 64])"`` or a mapping) and any
+keyword of the algorithm's constructor; plus ``env_kwargs`` for the environment.
+
+A run writes into ``out``:
+
+File | What
+--- | ---
+``model.zip``, ``vecnormalize.pkl`` | the final model and its observation normalization
+``best/`` | the model with the smallest gap to the DP seen by the evaluation callback
+``checkpoints/`` | ``CheckpointCallback`` snapshots (model, replay buffer for SAC, normalization)
+``tb/`` | TensorBoard logs, with ``eval/gap_to_dp_pct`` from :class:`DPGapCallback`
+``meta.json`` | algorithm, objective, missions, seed, hyperparameters, command, timings, gap
+
+Determinism: ``torch.set_num_threads(1)``, the seed given to the algorithm (Python, numpy,
+torch) and to each training environment (seed + rank), CPU device. The same seed and
+command give the same model.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents.policies.rl import load_algo
+from exms_gym import ENV_ID
+from exms_gym.config import CONFIG_DIR
+
+__all__ = ["DPGapCallback", "TrainError", "load_hyperparams", "train"]
+
+AGENT_CONFIG_DIR = CONFIG_DIR / "agents"
+
+
+class TrainError(ValueError):
+    """Bad training arguments or hyperparameter file."""
+
+
+# --- hyperparameters -------------------------------------------------------------------
+def _literal(text: str, what: str) -> Any:
+    """rl-zoo3 writes dicts as Python source (``dict(a=1)``, ``{'a': 1}``): parse safely."""
+    try:
+        node = ast.parse(text.strip(), mode="eval").body
+    except SyntaxError as err:
+        raise TrainError(f"{what}: cannot parse {text!r}: {err}") from None
+
+    def ev(n: ast.AST) -> Any:
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "dict":
+            if n.args:
+                raise TrainError(f"{what}: dict() takes keywords only in {text!r}")
+            return {kw.arg: ev(kw.value) for kw in n.keywords}
+        if isinstance(n, ast.Dict):
+            return {ev(k): ev(v) for k, v in zip(n.keys, n.values, strict=True)}
+        if isinstance(n, ast.List | ast.Tuple):
+            return [ev(e) for e in n.elts]
+        if isinstance(n, ast.Constant):
+            return n.value
+        if isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.USub):
+            return -ev(n.operand)
+        if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "nn":
+            import torch.nn as nn
+
+            if not hasattr(nn, n.attr):
+                raise TrainError(f"{what}: torch.nn has no {n.attr!r}")
+            return getattr(nn, n.attr)
+        raise TrainError(f"{what}: unsupported expression in {text!r}")
+
+    return ev(node)
+
+
+def load_hyperparams(algo: str, path: str | Path | None = None, env_id: str = ENV_ID):
+    """The hyperparameters of ``algo`` for ``env_id`` (rl-zoo3 format), parsed."""
+    file = Path(path) if path else AGENT_CONFIG_DIR / f"{algo}.yaml"
+    if not file.is_file():
+        raise TrainError(f"no hyperparameter file {file}")
+    data = yaml.safe_load(file.read_text()) or {}
+    if env_id not in data:
+        raise TrainError(f"{file}: no entry for {env_id!r} (keys: {sorted(data)})")
+    hp = dict(data[env_id])
+    for key in ("n_timesteps", "policy"):
+        if key not in hp:
+            raise TrainError(f"{file}: {env_id} lacks {key!r}")
+    if isinstance(hp.get("policy_kwargs"), str):
+        hp["policy_kwargs"] = _literal(hp["policy_kwargs"], f"{file}: policy_kwargs")
+    norm = hp.get("normalize", False)
+    if isinstance(norm, str):
+        norm = _literal(norm, f"{file}: normalize")
+    if norm is True:
+        norm = {"norm_obs": True, "norm_reward": False}
+    hp["normalize"] = norm or {}
+    hp["n_timesteps"] = int(float(hp["n_timesteps"]))
+    hp["n_envs"] = int(hp.get("n_envs", 1))
+    return hp
+
+
+# --- environments ----------------------------------------------------------------------
+def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None):
+    """``n_envs`` single environments in a ``DummyVecEnv``, each seeded seed + rank."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import exms_gym  # noqa: F401
+    from exms_gym.powertrain import Powertrain
+
+    pt = pt or Powertrain(objective=objective, costs=env_kwargs.get("costs", "poly"))
+
+    def factory(rank: int):
+        def make():
+            env = gym.make(ENV_ID, objective=objective, missions=missions, powertrain=pt,
+                           max_episode_steps=10**9, **env_kwargs)  # fmt: skip
+            env = Monitor(env)
+            env.reset(seed=seed + rank)
+            env.action_space.seed(seed + rank)
+            return env
+
+        return make
+
+    venv = DummyVecEnv([factory(i) for i in range(n_envs)])
+    venv.seed(seed)
+    return venv, pt
+
+
+# --- the evaluation callback -----------------------------------------------------------
+def _callback_base():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+class DPGapCallback(_callback_base()):
+    """Every ``eval_freq`` steps, run the deterministic policy on the evaluation mission
+    and log its SOC-corrected cost and its gap to the DP optimum (``eval/gap_to_dp_pct``);
+    keep the best model in ``best_dir``."""
+
+    def __init__(self, pt, mission: str, dp_cost: float, eval_freq: int, best_dir: Path | None,
+                 verbose: int = 0):  # fmt: skip
+        super().__init__(verbose)
+        from agents.policies.base import make_env
+        from exms_gym.soc_correction import SocCorrection
+
+        self.pt, self.mission, self.dp_cost = pt, mission, float(dp_cost)
+        self.eval_freq = int(eval_freq)
+        self.best_dir = best_dir
+        self.env = make_env(pt, mission)
+        self.corr = SocCorrection.from_powertrain(pt)
+        self.best_gap = float("inf")
+        self.history: list[dict[str, float]] = []
+        self._last = 0
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last >= self.eval_freq:
+            self._last = self.num_timesteps
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict[str, float]:
+        from agents.policies.base import simulate
+        from agents.policies.rl import RLPolicy
+
+        venv = self.model.get_env()
+        norm = venv if hasattr(venv, "obs_rms") else None
+        pol = RLPolicy.from_model(self.model, norm, objective=self.pt.objective)
+        tr = simulate(pol, self.env)
+        j = float(self.corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
+        gap = 100.0 * (j - self.dp_cost) / self.dp_cost
+        row = {"timesteps": float(self.num_timesteps), "cost_soc_corrected": j,
+               "soc_final": tr.soc_final, "gap_to_dp_pct": gap}  # fmt: skip
+        self.history.append(row)
+        self.logger.record("eval/gap_to_dp_pct", gap)
+        self.logger.record("eval/soc_final", tr.soc_final)
+        self.logger.record("eval/cost_soc_corrected", j)
+        if gap < self.best_gap:
+            self.best_gap = gap
+            if self.best_dir is not None:
+                self.best_dir.mkdir(parents=True, exist_ok=True)
+                self.model.save(self.best_dir / "model.zip")
+                if norm is not None:
+                    norm.save(str(self.best_dir / "vecnormalize.pkl"))
+        return row
+
+
+# --- training --------------------------------------------------------------------------
+def train(
+    algo: str,
+    objective: str,
+    out: str | Path,
+    *,
+    missions: list[str] | None = None,
+    timesteps: int | None = None,
+    seed: int = 0,
+    hyperparams: str | Path | None = None,
+    resume: bool = False,
+    eval_mission: str | None = None,
+    eval_freq: int | None = None,
+    dp_grid: str = "quick",
+    checkpoint_freq: int | None = None,
+    progress_bar: bool = True,
+    tensorboard: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Train ``algo`` on ``objective`` and save it in ``out``; returns the ``meta.json``.
+
+    Args:
+        missions: training missions, drawn per episode (default ``["munson-slope"]``).
+        timesteps: total environment steps (default: the config's ``n_timesteps``).
+        eval_mission: the mission of the DP-gap callback (default: the first mission);
+            ``eval_freq`` in steps (default: two episodes' worth across all envs, 0 = off).
+        resume: continue from ``out/model.zip`` (and its normalization, replay buffer).
+    """
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from exms_gym.powertrain import OBJECTIVES
+
+    algo = algo.lower()
+    cls = load_algo(algo)
+    if objective not in OBJECTIVES:
+        raise TrainError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
+    missions = list(missions or ["munson-slope"])
+    hp = load_hyperparams(algo, hyperparams)
+    total = int(timesteps if timesteps is not None else hp["n_timesteps"])
+    if total <= 0:
+        raise TrainError(f"timesteps must be positive; got {total}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    set_random_seed(seed)
+
+    n_envs, norm = hp["n_envs"], hp["normalize"]
+    env_kwargs = dict(hp.get("env_kwargs") or {})
+    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs)
+    own = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs")
+    kwargs = {k: v for k, v in hp.items() if k not in own}
+    model_file = out / "model.zip"
+    if resume:
+        if not model_file.is_file():
+            raise TrainError(f"--resume: no model at {model_file}")
+        if norm:
+            venv = VecNormalize.load(str(out / "vecnormalize.pkl"), venv)
+            venv.training = True
+        model = cls.load(model_file, env=venv, device="cpu")
+        buf = out / "replay_buffer.pkl"
+        if hasattr(model, "load_replay_buffer") and buf.is_file():
+            model.load_replay_buffer(buf)
+    else:
+        if norm:
+            venv = VecNormalize(venv, gamma=kwargs.get("gamma", 0.99), **norm)
+        model = cls(hp["policy"], venv, seed=seed, device="cpu", verbose=0,
+                    tensorboard_log=str(out / "tb") if tensorboard else None, **kwargs)  # fmt: skip
+
+    callbacks = []
+    ckpt = checkpoint_freq if checkpoint_freq is not None else max(total // 4, 1)
+    if ckpt > 0:
+        callbacks.append(CheckpointCallback(
+            save_freq=max(ckpt // n_envs, 1), save_path=str(out / "checkpoints"),
+            name_prefix=algo, save_replay_buffer=algo == "sac", save_vecnormalize=bool(norm),
+        ))  # fmt: skip
+    eval_mission = eval_mission or missions[0]
+    gap_cb = None
+    dp_cost = None
+    freq = eval_freq if eval_freq is not None else 2 * 1800 * n_envs
+    if freq > 0:
+        from agents.evaluate import dp_reference
+
+        dp = dp_reference(pt, eval_mission, grid=dp_grid)
+        dp_cost = dp.soc_corrected
+        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best")
+        callbacks.append(gap_cb)
+
+    t0 = time.perf_counter()
+    steps0 = model.num_timesteps
+    model.learn(total_timesteps=total, callback=CallbackList(callbacks),
+                progress_bar=progress_bar, reset_num_timesteps=not resume,
+                tb_log_name=f"{algo}-{objective}")  # fmt: skip
+    train_s = time.perf_counter() - t0
+    steps = model.num_timesteps - steps0
+    model.save(model_file)
+    if norm:
+        model.get_env().save(str(out / "vecnormalize.pkl"))
+    if algo == "sac":
+        model.save_replay_buffer(out / "replay_buffer.pkl")
+    final = gap_cb.evaluate() if gap_cb is not None else None
+
+    meta = {
+        "name": algo,
+        "algo": algo,
+        "objective": objective,
+        "missions": missions,
+        "seed": seed,
+        "timesteps": int(model.num_timesteps),
+        "hyperparams": _jsonable(hp),
+        "command": command or " ".join(shlex.quote(a) for a in sys.argv),
+        "train_time_s": train_s,
+        "steps_per_s": steps / train_s if train_s > 0 else float("nan"),
+        "torch_threads": 1,
+        "eval_mission": eval_mission,
+        "dp_grid": dp_grid,
+        "dp_cost_soc_corrected": dp_cost,
+        "final_eval": final,
+        "best_gap_to_dp_pct": gap_cb.best_gap if gap_cb is not None else None,
+        "eval_history": gap_cb.history if gap_cb is not None else [],
+    }
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    return meta
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, type):
+        return f"{x.__module__}.{x.__name__}"
+    return x

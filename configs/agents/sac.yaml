@@ -1,0 +1,18 @@
+# SAC hyperparameters for ExergyHEV-v0 (rl-zoo3 format: keyed by environment id).
+ExergyHEV-v0:
+  n_timesteps: 100000
+  policy: "MlpPolicy"
+  n_envs: 1
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: 3.0e-4
+  buffer_size: 200000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.999
+  tau: 0.01
+  train_freq: 4
+  gradient_steps: 1
+  ent_coef: "auto"
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  env_kwargs:
+    reward_weights: {cost: 1.0, soc: 0.0, terminal: 1.0}
