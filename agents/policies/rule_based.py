@@ -9,7 +9,7 @@ Parameter | Unit | Default | Source
 --- | --- | --- | ---
 ``soc_low`` (thermostat) | - | SOC0 - 0.03 | our choice: switch-on threshold
 ``soc_high`` (thermostat) | - | SOC0 + 0.03 | our choice: switch-off threshold
-``p_on_w`` (thermostat) | W | best point | least cost per electrical J on the line at T0
+``p_on_w`` (thermostat) | W | best point <= P_gen,max/2 | least cost per electrical J, line at T0
 ``gain_w`` (follower) | W/unit SOC | 1.0e6 | our choice: +10 kW per 1 % SOC below SOC0
 ``soc_target`` (both) | - | SOC0 | the vehicle config's ``battery.soc_initial``
 """
@@ -24,13 +24,26 @@ from agents.policies.base import (
     Policy,
     PolicyError,
     PolicyInput,
-    genset_best_point,
     nearest_feasible,
     p_gen_to_action,
 )
 from exms_gym.powertrain import Powertrain
 
 __all__ = ["PowerFollower", "Thermostat"]
+
+
+def _best_on_power(pt: Powertrain, step_w: float = 1000.0) -> float:
+    """The least running cost per electrical joule at T0 over [0.1, 0.5]·P_gen,max.
+
+    Capped at half the genset's power: at full power the generator's losses take it to
+    T_gen,max within minutes (thermal time constant C_gen/h ≈ 530 s), after which a
+    thermostat, blind to temperature, can no longer cover the peaks of the heavier
+    missions (munson-slope-aux40 drained the battery below SOC_min at 237 kW).
+    """
+    p = np.arange(0.1 * pt.p_gen_max_w, 0.5 * pt.p_gen_max_w + step_w / 2, step_w)
+    g = pt.genset_step(pt.t0_c, p)
+    ratio = np.where(g.reason == 0, g.cost / p, np.inf)
+    return float(p[int(np.argmin(ratio))])
 
 
 class Thermostat(Policy):
@@ -57,7 +70,7 @@ class Thermostat(Policy):
                 f"thermostat thresholds must satisfy SOC_min <= soc_low < soc_high <= SOC_max "
                 f"({pt.soc_min}, {pt.soc_max}); got {self.soc_low}, {self.soc_high}"
             )
-        self.p_on_w = genset_best_point(pt)[0] if p_on_w is None else float(p_on_w)
+        self.p_on_w = _best_on_power(pt) if p_on_w is None else float(p_on_w)
         if not pt.p_gen_min_w <= self.p_on_w <= pt.p_gen_max_w:
             raise PolicyError(
                 f"p_on_w {self.p_on_w} W outside [{pt.p_gen_min_w}, {pt.p_gen_max_w}] W"
