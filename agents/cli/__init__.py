@@ -22,9 +22,14 @@ app.command("evaluate")(evaluate_cmd.evaluate)
 @app.command("reproduce")
 def reproduce(
     out: str = typer.Option("reports/paper", "--out", help="Output folder."),
+    grid: str = typer.Option("quick", "--grid", help="DP grid: quick | paper | a YAML file."),
+    retrain: bool = typer.Option(False, "--retrain", help="Train the RL policies anew."),
+    horizon_s: int = typer.Option(None, "--horizon-s", help="Cut the missions to N seconds."),
 ) -> None:
-    """Reproduce what exists so far of the paper: the genset maps and operating lines."""
-    maps_cmd.maps(out=f"{out}/maps", vehicle=None)
+    """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report."""
+    from agents.reproduce import reproduce as run
+
+    run(out, grid=grid, retrain=retrain, horizon_s=horizon_s)
 
 
 def main() -> None:
