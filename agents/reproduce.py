@@ -38,7 +38,11 @@ def _stamp(**parts: object) -> str:
     from exms_gym.config import load_vehicle_config
     from exms_gym.maps import model_version
 
+    dp_code = hashlib.sha256()
+    for f in sorted((Path(__file__).resolve().parents[1] / "dp_benchmark").glob("*.py")):
+        dp_code.update(f.read_bytes())
     parts = {"cfg": load_vehicle_config().digest(), "model": model_version(),
+             "dp": dp_code.hexdigest()[:12],
              "version": __version__, **parts}  # fmt: skip
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
