@@ -1,0 +1,57 @@
+"""The evaluator: DP reference replayed in the environment, results.csv, figures, report."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from agents.evaluate import RESULT_COLUMNS, dp_reference, evaluate, make_policy
+from agents.policies.base import PolicyError
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("eval")
+    t = np.arange(121.0)
+    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
+    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
+        folder / "short.csv", index=False
+    )
+    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
+    return folder
+
+
+def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
+    monkeypatch.setenv("EXMS_CACHE", str(setup / "cache"))
+    out = setup / "out"
+    df = evaluate(["dp", "power_follower", "aecms"], [str(setup / "short.csv")], ["fuel"], out,
+                  grid=str(setup / "grid.yaml"), progress=False)  # fmt: skip
+    assert tuple(df.columns) == RESULT_COLUMNS
+    assert set(df.policy) == {"dp", "power_follower", "aecms"}
+    dp = df[df.policy == "dp"].iloc[0]
+    assert dp.gap_to_dp_pct == 0.0
+    assert abs(dp.soc_final - 0.6) <= 0.001 + 1e-9
+    assert np.isfinite(df.gap_to_dp_pct).all()
+    # objective_value is the fuel for the fuel objective, through the polynomial fit of
+    # the running cost (costs="poly") where fuel_kg is the table's: close, not equal
+    assert np.allclose(df.objective_value, df.fuel_kg, rtol=0.03)
+    on_disk = pd.read_csv(out / "results.csv")
+    assert list(on_disk.columns) == list(RESULT_COLUMNS) and len(on_disk) == 3
+    assert (out / "report.html").is_file()
+    assert "SOC correction" in (out / "report.html").read_text()
+    assert (out / "figures" / "short_fuel.png").is_file()
+    # the DP is cached: the second call does not solve again
+    from exms_gym.powertrain import Powertrain
+
+    ref = dp_reference(Powertrain(objective="fuel"), str(setup / "short.csv"),
+                       grid=str(setup / "grid.yaml"))  # fmt: skip
+    assert ref.cached
+    assert ref.soc_corrected * 1.0 == pytest.approx(dp.objective_value_soc_corrected, rel=1e-12)
+
+
+def test_unknown_policy_is_refused(setup):
+    from exms_gym.powertrain import Powertrain
+
+    with pytest.raises(PolicyError, match="unknown policy"):
+        make_policy("nope", Powertrain(objective="fuel"), str(setup / "short.csv"))
