@@ -72,15 +72,20 @@ _EPS = 1e-9
 
 # --- element functions (numba), shared by the grid and the scalar paths ----------------
 @nb.njit(cache=True, inline="always")
-def _interp_uniform(x, x0, dx, table):
-    n = table.size
+def _cell(x, x0, dx, n):
+    """Index and weight of ``x`` on a uniform axis of ``n`` points, clamped to its ends."""
     f = (x - x0) / dx
     if f <= 0.0:
-        return table[0]
+        return 0, 0.0
     if f >= n - 1:
-        return table[n - 1]
+        return n - 2, 1.0
     i = int(f)
-    w = f - i
+    return i, f - i
+
+
+@nb.njit(cache=True, inline="always")
+def _interp_uniform(x, x0, dx, table):
+    i, w = _cell(x, x0, dx, table.size)
     return table[i] * (1.0 - w) + table[i + 1] * w
 
 
@@ -120,40 +125,22 @@ def _generator_power_elem(p_req, p_batt, p_gen_min):
 
 
 @nb.njit(cache=True, inline="always")
-def _bilinear(t_c, p, gp, table):
-    # gp: p0, dp, n_p, t0c, dtc, n_t
-    n_p = table.shape[1]
-    n_t = table.shape[0]
-    fp = (p - gp[0]) / gp[1]
-    if fp < 0.0:
-        fp = 0.0
-    if fp > n_p - 1:
-        fp = n_p - 1.0
-    ip = min(int(fp), n_p - 2)
-    wp = fp - ip
-    ft = (t_c - gp[3]) / gp[4]
-    if ft < 0.0:
-        ft = 0.0
-    if ft > n_t - 1:
-        ft = n_t - 1.0
-    it = min(int(ft), n_t - 2)
-    wt = ft - it
+def _blend(table, it, wt, ip, wp):
     lo = table[it, ip] * (1.0 - wp) + table[it, ip + 1] * wp
     hi = table[it + 1, ip] * (1.0 - wp) + table[it + 1, ip + 1] * wp
     return lo * (1.0 - wt) + hi * wt
 
 
 @nb.njit(cache=True, inline="always")
-def _poly_cost(t_c, p, gp, coeffs, center, half):
-    n_t = coeffs.shape[0]
-    x = (p - center) / half
-    ft = (t_c - gp[3]) / gp[4]
-    if ft < 0.0:
-        ft = 0.0
-    if ft > n_t - 1:
-        ft = n_t - 1.0
-    it = min(int(ft), n_t - 2)
-    wt = ft - it
+def _bilinear(t_c, p, gp, table):
+    # gp: p0, dp, n_p, t0c, dtc, n_t
+    ip, wp = _cell(p, gp[0], gp[1], table.shape[1])
+    it, wt = _cell(t_c, gp[3], gp[4], table.shape[0])
+    return _blend(table, it, wt, ip, wp)
+
+
+@nb.njit(cache=True, inline="always")
+def _poly_cost(x, it, wt, coeffs):
     lo = 0.0
     hi = 0.0
     for k in range(coeffs.shape[1] - 1, -1, -1):
@@ -174,16 +161,18 @@ def _genset_elem(t_c, p_gen, dt, gp, tp, tables, coeffs, use_poly, cost_row):
     elif p_gen > tp[5] + 1e-6:
         reason = 7
     p = min(max(p_gen, tp[4]), tp[5])
-    fuel = _bilinear(t_c, p, gp, tables[0])
-    x_dest = _bilinear(t_c, p, gp, tables[1])
-    x_heat = _bilinear(t_c, p, gp, tables[2])
-    loss = _bilinear(t_c, p, gp, tables[3])
-    speed = _bilinear(t_c, p, gp, tables[4])
-    torque = _bilinear(t_c, p, gp, tables[5])
+    ip, wp = _cell(p, gp[0], gp[1], tables.shape[2])
+    it, wt = _cell(t_c, gp[3], gp[4], tables.shape[1])
+    fuel = _blend(tables[0], it, wt, ip, wp)
+    x_dest = _blend(tables[1], it, wt, ip, wp)
+    x_heat = _blend(tables[2], it, wt, ip, wp)
+    loss = _blend(tables[3], it, wt, ip, wp)
+    speed = _blend(tables[4], it, wt, ip, wp)
+    torque = _blend(tables[5], it, wt, ip, wp)
     if use_poly:
-        cost = _poly_cost(t_c, p, gp, coeffs, gp[6], gp[7])
+        cost = _poly_cost((p - gp[6]) / gp[7], it, wt, coeffs)
     else:
-        cost = _bilinear(t_c, p, gp, tables[cost_row])
+        cost = _blend(tables[cost_row], it, wt, ip, wp)
     t_next = t_c + dt * (tp[1] * (tp[0] - t_c) + loss) / tp[2]
     if reason == 0 and t_next > tp[3] + _EPS:
         reason = 8
