@@ -88,64 +88,76 @@ def stage_kernel(
     return count.sum()
 
 
-@nb.njit(parallel=True, cache=True, boundscheck=False)
-def stage_kernel_stencil(
-    j_next, s_idx, s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol, block, j_out, pol_out
-):
-    """:func:`stage_kernel` when no next temperature is more than one cell away.
+PAD = 64  # T-axis width multiple of the stencil kernel's buffers (a whole vector loop)
 
-    Then T'(j, u) lies between T_{j-1} and T_{j+1}, and its interpolation is a three-point
-    stencil ``coef[u, 1:4]`` over (j − 1, j, j + 1) with ``coef[u, 0]`` the stage cost:
-    contiguous loads that vectorize, instead of gathers. Rows are taken in blocks of
-    ``block`` so that each control's T-side row is read once per block (from L1).
-    coef: float32 [n_u, 4, n_temp]. Returns the number of evaluations.
+
+def padded_width(n_temp: int) -> int:
+    """Width of the stencil kernel's padded T axis: ``n_temp`` rounded up to :data:`PAD`."""
+    return -(-int(n_temp) // PAD) * PAD
+
+
+@nb.njit(parallel=True, cache=True, boundscheck=False)
+def _stencil_padded(jp, s_idx, s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol, block, j_out,
+                    pol_out):  # fmt: skip
+    """:func:`stage_kernel_stencil` on a zero-padded cost-to-go ``jp`` [n_soc + 2, n_tp] and
+    padded coefficients ``coef`` [n_u, 4, n_tp] (n_tp a multiple of :data:`PAD`).
+
+    Every inner loop runs over the whole padded width, so that the compiler vectorizes it
+    without a scalar remainder; the padding columns carry zero weights and a big-M cost and
+    are never written out. The arithmetic, in order, is that of :func:`stage_kernel`.
     """
-    n_t = j_next.shape[1]
+    n_tp = jp.shape[1]
     big = BIG
     thr = INFEASIBLE
     n_blocks = (i1 - i0 + block - 1) // block
     counts = np.zeros(n_blocks, np.int64)
+    nj = j1 - j0
     for bi in nb.prange(n_blocks):
         r0 = i0 + bi * block
         r1 = min(r0 + block, i1)
         nr = r1 - r0
-        best = np.empty((block, n_t), np.float32)
-        arg = np.zeros((block, n_t), np.int32)
-        hp = np.zeros(n_t + 2, np.float32)
-        for r in range(block):
-            for j in range(n_t):
-                best[r, j] = np.float32(4.0) * big
+        best = np.empty((block, n_tp), np.float32)
+        arg = np.zeros((block, n_tp), np.float32)  # control index, exact below 2**24
+        hp = np.zeros(n_tp + 2, np.float32)
+        vb = np.zeros(n_tp, np.float32)
+        best[:, :] = np.float32(4.0) * big
         ulo = 1 << 30
         uhi = 0
-        for r in range(nr):
-            if u_hi[r0 + r] > u_lo[r0 + r]:
-                ulo = min(ulo, u_lo[r0 + r])
-                uhi = max(uhi, u_hi[r0 + r])
         n_eval = 0
+        for r in range(nr):
+            lo = u_lo[r0 + r]
+            hi = u_hi[r0 + r]
+            if hi > lo:
+                ulo = min(ulo, lo)
+                uhi = max(uhi, hi)
+                n_eval += (hi - lo) * nj
         for u in range(ulo, uhi):
             c = coef[u, 0]
             a0 = coef[u, 1]
             a1 = coef[u, 2]
             a2 = coef[u, 3]
+            uf = np.float32(u)
             for r in range(nr):
                 i = r0 + r
                 if u < u_lo[i] or u >= u_hi[i]:
                     continue
-                n_eval += j1 - j0
                 a = s_idx[i, u]
                 w = s_w[i, u]
                 w1 = np.float32(1.0) - w
-                ja = j_next[a]
-                jb = j_next[a + 1]
-                for t in range(n_t):
+                ja = jp[a]
+                jb = jp[a + 1]
+                for t in range(n_tp):
                     hp[t + 1] = w1 * ja[t] + w * jb[t]
+                for j in range(n_tp):
+                    vb[j] = c[j] + a0[j] * hp[j] + a1[j] * hp[j + 1] + a2[j] * hp[j + 2]
                 b = best[r]
                 g = arg[r]
-                for j in range(j0, j1):
-                    v = c[j] + a0[j] * hp[j] + a1[j] * hp[j + 1] + a2[j] * hp[j + 2]
-                    if v < b[j] - tie_tol:
-                        b[j] = v
-                        g[j] = u
+                for j in range(n_tp):
+                    v = vb[j]
+                    bb = b[j]
+                    m = v < bb - tie_tol
+                    b[j] = v if m else bb
+                    g[j] = uf if m else g[j]
         counts[bi] = n_eval
         for r in range(nr):
             for j in range(j0, j1):
@@ -155,27 +167,71 @@ def stage_kernel_stencil(
                     pol_out[r0 + r, j] = 0
                 else:
                     j_out[r0 + r, j] = v
-                    pol_out[r0 + r, j] = arg[r, j]
+                    pol_out[r0 + r, j] = np.uint16(arg[r, j])
     return counts.sum()
 
 
-def stencil_coefficients(t_idx, t_w, t_cost):
+def pad_cost_to_go(j_next: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``j_next`` copied into a zero-padded [rows, padded_width(n_temp)] float32 buffer."""
+    rows, n_t = j_next.shape
+    if out is None:
+        out = np.zeros((rows, padded_width(n_t)), np.float32)
+    out[:, :n_t] = j_next
+    return out
+
+
+def stage_kernel_stencil(
+    j_next, s_idx, s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol, block, j_out, pol_out, jp=None
+):
+    """:func:`stage_kernel` when no next temperature is more than one cell away.
+
+    Then T'(j, u) lies between T_{j-1} and T_{j+1}, and its interpolation is a three-point
+    stencil ``coef[u, 1:4]`` over (j − 1, j, j + 1) with ``coef[u, 0]`` the stage cost:
+    contiguous loads that vectorize, instead of gathers. Rows are taken in blocks of
+    ``block`` so that each control's T-side row is read once per block (from L1).
+    coef: float32 [n_u, 4, n_temp or padded_width(n_temp)]; ``jp`` an optional ready
+    buffer of :func:`pad_cost_to_go`. Returns the number of evaluations.
+    """
+    n_t = j_next.shape[1]
+    n_tp = padded_width(n_t)
+    if coef.shape[2] != n_tp:
+        coef = pad_coefficients(coef, n_tp)
+    if jp is None:
+        jp = pad_cost_to_go(j_next)
+    return _stencil_padded(jp, s_idx, s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol, block,
+                           j_out, pol_out)  # fmt: skip
+
+
+def pad_coefficients(coef: np.ndarray, width: int) -> np.ndarray:
+    """Stencil coefficients widened to ``width`` columns: zero weights, big-M cost."""
+    n_u, _, n_t = coef.shape
+    out = np.zeros((n_u, 4, width), np.float32)
+    out[:, 0] = BIG
+    out[:, :, :n_t] = coef
+    return out
+
+
+def stencil_coefficients(t_idx, t_w, t_cost, width=None):
     """The three-point form of the T-side interpolation, or None when some next
-    temperature is more than one cell away (then the gather kernel is used)."""
+    temperature is more than one cell away (then the gather kernel is used).
+
+    ``width`` (at least n_temp) pads the T axis with zero weights and a big-M cost."""
     n_u, n_t = t_idx.shape
+    width = n_t if width is None else int(width)
     j = np.arange(n_t, dtype=np.int32)[None, :]
     off = t_idx - j
     feasible = t_cost < INFEASIBLE
     if np.any(feasible & ((off < -1) | (off > 0))):
         return None
     one = np.float32(1.0)
-    coef = np.zeros((n_u, 4, n_t), np.float32)
-    coef[:, 0] = t_cost
+    coef = np.zeros((n_u, 4, width), np.float32)
+    coef[:, 0] = BIG
+    coef[:, 0, :n_t] = t_cost
     lower = feasible & (off == -1)
     same = feasible & (off == 0)
-    coef[:, 1] = np.where(lower, one - t_w, 0.0)
-    coef[:, 2] = np.where(lower, t_w, np.where(same, one - t_w, 0.0))
-    coef[:, 3] = np.where(same, t_w, 0.0)
+    coef[:, 1, :n_t] = np.where(lower, one - t_w, 0.0)
+    coef[:, 2, :n_t] = np.where(lower, t_w, np.where(same, one - t_w, 0.0))
+    coef[:, 3, :n_t] = np.where(same, t_w, 0.0)
     return coef
 
 

@@ -32,6 +32,8 @@ from dp_benchmark.kernels import (
     INFEASIBLE,
     axis_index_weight,
     interp_cost_to_go,
+    pad_cost_to_go,
+    padded_width,
     stage_kernel,
     stage_kernel_stencil,
     stage_numpy,
@@ -39,7 +41,7 @@ from dp_benchmark.kernels import (
 )
 from dp_benchmark.problem import REASON_NAMES, StageModel
 
-ROW_BLOCK = 4  # SOC rows per block of the stencil kernel
+ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
 
 
 class InfeasibleProblemError(ValueError):
@@ -392,6 +394,8 @@ def solve(
     scratch_pol = None if store_policy else np.zeros((n_s, n_t), np.uint16)
     cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope)[:, None]
     stage_fn = stage_kernel if kernel == "numba" else stage_numpy
+    n_tp = padded_width(n_t)
+    jp = np.zeros((n_s + 2, n_tp), np.float32)  # padded copy of J_{k+1} for the stencil kernel
     evaluations = 0
     t0 = time.perf_counter()
     t_side_s = 0.0
@@ -414,11 +418,12 @@ def solve(
             pol = policy[k] if policy is not None else scratch_pol
             coef = None
             if kernel == "numba":
-                coef = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost)
+                coef = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp)
             if coef is not None:
+                pad_cost_to_go(j_next, jp)
                 ev = stage_kernel_stencil(
                     j_next, sk.s_idx, sk.s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
-                    ROW_BLOCK, cost_to_go[k], pol,
+                    ROW_BLOCK, cost_to_go[k], pol, jp,
                 )  # fmt: skip
             else:
                 ev = stage_fn(
