@@ -18,7 +18,9 @@ discretization (ΔSOC 0.1 %, ΔP_batt 1 kW) costs the DP some optimality.
 
 ``results.csv`` columns: mission, objective, policy, fuel_kg, exergy_destruction_mj,
 heat_exergy_mj, soc_final, objective_value, objective_value_soc_corrected (kg for fuel,
-MJ for the exergy objectives), gap_to_dp_pct, wall_time_s.
+MJ for the exergy objectives), gap_to_dp_pct, wall_time_s. Where the DP finds the
+problem infeasible on its grid, its row is left out, the gaps are NaN and ``notes.json``
+(and the report) say why.
 """
 
 from __future__ import annotations
@@ -227,7 +229,14 @@ def evaluate(
         for mission in missions:
             env = make_env(pt, mission)
             name = env.unwrapped.mission_name
-            dp = dp_reference(pt, mission, grid) if "dp" in policies else None
+            dp = None
+            if "dp" in policies:
+                try:
+                    dp = dp_reference(pt, mission, grid)
+                except ValueError as err:  # the DP's InfeasibleProblemError among them
+                    notes.setdefault("dp_failed", {})[f"{name}/{objective}"] = str(err)
+                    if progress:
+                        print(f"{name:>20} {objective:>18}              dp: failed: {err}")
             dp_j = dp.soc_corrected if dp is not None else None
             runs = []
             if dp is not None:

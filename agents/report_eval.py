@@ -118,6 +118,11 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
     ]
     if (figs / "gaps.png").is_file():
         parts.append("<img src='figures/gaps.png' style='max-width:100%'>")
+    if notes.get("dp_failed"):
+        parts.append("<h2>DP reference not available</h2><ul>")
+        for k, v in notes["dp_failed"].items():
+            parts.append(f"<li>{html.escape(k)}: {html.escape(v)}</li>")
+        parts.append("</ul>")
     if notes.get("tuned"):
         parts.append("<h2>Per-mission tuning</h2><ul>")
         for k, v in notes["tuned"].items():
