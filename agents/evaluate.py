@@ -248,9 +248,15 @@ def evaluate(
                     continue
                 tuned: dict[str, Any] = {}
                 t0 = time.perf_counter()
-                pol = make_policy(pname, pt, mission, tuned)
-                setup = time.perf_counter() - t0
-                tr = simulate(pol, env)
+                try:
+                    pol = make_policy(pname, pt, mission, tuned)
+                    setup = time.perf_counter() - t0
+                    tr = simulate(pol, env)
+                except PolicyError as err:
+                    if pname in ("ppo", "sac") or Path(pname).suffix == ".zip":
+                        raise
+                    notes.setdefault("failed", {})[f"{name}/{objective}/{pname}"] = str(err)
+                    continue
                 tr.wall_time_s += setup
                 tr.mission = name
                 j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))

@@ -118,9 +118,10 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
     ]
     if (figs / "gaps.png").is_file():
         parts.append("<img src='figures/gaps.png' style='max-width:100%'>")
-    if notes.get("dp_failed"):
-        parts.append("<h2>DP reference not available</h2><ul>")
-        for k, v in notes["dp_failed"].items():
+    failed = {**notes.get("dp_failed", {}), **notes.get("failed", {})}
+    if failed:
+        parts.append("<h2>Runs that could not be made</h2><ul>")
+        for k, v in failed.items():
             parts.append(f"<li>{html.escape(k)}: {html.escape(v)}</li>")
         parts.append("</ul>")
     if notes.get("tuned"):
