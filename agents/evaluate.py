@@ -168,9 +168,9 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
         folder = shipped_policy_dir(name, pt.objective)
         if not (folder / "model.zip").is_file():
             raise PolicyError(f"no shipped {name.upper()} model for {pt.objective} ({folder})")
-        return RLPolicy(folder)
+        return RLPolicy(folder).bind(pt)
     if name.endswith(".zip") or Path(name).is_dir():
-        pol = RLPolicy(name)
+        pol = RLPolicy(name).bind(pt)
         pol.name = Path(name).stem if name.endswith(".zip") else Path(name).name
         return pol
     raise PolicyError(f"unknown policy {name!r}; expected one of {BUILTIN_POLICIES} or FILE.zip")

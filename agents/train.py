@@ -4,7 +4,10 @@ Hyperparameters come from ``configs/agents/<algo>.yaml`` in rl-zoo3's format: a 
 keyed by environment id, with ``n_timesteps``, ``policy``, ``n_envs``, ``normalize``
 (``true``, ``false`` or rl-zoo3's string ``"{'norm_obs': True, 'norm_reward': False}"``),
 ``policy_kwargs`` (rl-zoo3's string ``"dict(net_arch=[64, 64])"`` or a mapping) and any
-keyword of the algorithm's constructor; plus ``env_kwargs`` for the environment.
+keyword of the algorithm's constructor; plus ``env_kwargs`` for the environment and our
+``residual_span_kw``: when set, the agent acts through :class:`ResidualAction`
+(P_gen = P_req + r · span, r in [-1, 1], centred on power following), and the saved
+policy applies the same map (``meta.json``'s ``residual_span_w``).
 
 A run writes into ``out``:
 
@@ -105,7 +108,8 @@ def load_hyperparams(algo: str, path: str | Path | None = None, env_id: str = EN
 
 
 # --- environments ----------------------------------------------------------------------
-def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None):
+def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None,
+                   residual_span_w: float | None = None):  # fmt: skip
     """``n_envs`` single environments in a ``DummyVecEnv``, each seeded seed + rank."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
@@ -120,6 +124,10 @@ def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs:
         def make():
             env = gym.make(ENV_ID, objective=objective, missions=missions, powertrain=pt,
                            max_episode_steps=10**9, **env_kwargs)  # fmt: skip
+            if residual_span_w:
+                from agents.policies.rl import ResidualAction
+
+                env = ResidualAction(env, residual_span_w)
             env = Monitor(env)
             env.reset(seed=seed + rank)
             env.action_space.seed(seed + rank)
@@ -145,7 +153,7 @@ class DPGapCallback(_callback_base()):
     keep the best model in ``best_dir``."""
 
     def __init__(self, pt, mission: str, dp_cost: float, eval_freq: int, best_dir: Path | None,
-                 verbose: int = 0):  # fmt: skip
+                 residual_span_w: float | None = None, verbose: int = 0):  # fmt: skip
         super().__init__(verbose)
         from agents.policies.base import make_env
         from exms_gym.soc_correction import SocCorrection
@@ -153,6 +161,7 @@ class DPGapCallback(_callback_base()):
         self.pt, self.mission, self.dp_cost = pt, mission, float(dp_cost)
         self.eval_freq = int(eval_freq)
         self.best_dir = best_dir
+        self.residual_span_w = residual_span_w
         self.env = make_env(pt, mission)
         self.corr = SocCorrection.from_powertrain(pt)
         self.best_gap = float("inf")
@@ -171,7 +180,8 @@ class DPGapCallback(_callback_base()):
 
         venv = self.model.get_env()
         norm = venv if hasattr(venv, "obs_rms") else None
-        pol = RLPolicy.from_model(self.model, norm, objective=self.pt.objective)
+        pol = RLPolicy.from_model(self.model, norm, objective=self.pt.objective,
+                                  residual_span_w=self.residual_span_w, pt=self.pt)  # fmt: skip
         tr = simulate(pol, self.env)
         j = float(self.corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
         gap = 100.0 * (j - self.dp_cost) / self.dp_cost
@@ -242,8 +252,10 @@ def train(
 
     n_envs, norm = hp["n_envs"], hp["normalize"]
     env_kwargs = dict(hp.get("env_kwargs") or {})
-    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs)
-    own = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs")
+    span = hp.get("residual_span_kw")
+    span_w = float(span) * 1e3 if span else None
+    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs, None, span_w)
+    own = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "residual_span_kw")
     kwargs = {k: v for k, v in hp.items() if k not in own}
     model_file = out / "model.zip"
     if resume:
@@ -278,7 +290,7 @@ def train(
 
         dp = dp_reference(pt, eval_mission, grid=dp_grid)
         dp_cost = dp.soc_corrected
-        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best")
+        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", span_w)
         callbacks.append(gap_cb)
 
     t0 = time.perf_counter()
@@ -301,6 +313,7 @@ def train(
         "objective": objective,
         "missions": missions,
         "seed": seed,
+        "residual_span_w": span_w,
         "timesteps": int(model.num_timesteps),
         "hyperparams": _jsonable(hp),
         "command": command or " ".join(shlex.quote(a) for a in sys.argv),

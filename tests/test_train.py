@@ -20,6 +20,7 @@ ExergyHEV-v0:
   batch_size: 64
   n_epochs: 2
   policy_kwargs: "dict(net_arch=[16, 16])"
+  residual_span_kw: 60
 """
 
 
@@ -75,12 +76,13 @@ def test_train_save_load_evaluate_resume_and_determinism(setup):
     assert saved["seed"] == 3 and saved["timesteps"] == meta["timesteps"] >= 256
     assert saved["steps_per_s"] > 0
 
-    pa, pb = RLPolicy(a), RLPolicy(b)
+    pt = Powertrain(objective="fuel")
+    pa, pb = RLPolicy(a).bind(pt), RLPolicy(b).bind(pt)
+    assert pa.residual_span_w == 60e3
     wa = [p.detach().numpy() for p in pa.model.policy.parameters()]
     wb = [p.detach().numpy() for p in pb.model.policy.parameters()]
     assert all(np.array_equal(x, y) for x, y in zip(wa, wb, strict=True))
 
-    pt = Powertrain(objective="fuel")
     env = make_env(pt, str(setup / "short.csv"))
     ta, tb = simulate(pa, env), simulate(pb, env)
     assert np.all(np.abs(ta.action) <= 1.0)

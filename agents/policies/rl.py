@@ -22,7 +22,15 @@ import numpy as np
 
 from agents.policies.base import Policy, PolicyError, PolicyInput
 
-__all__ = ["ALGOS", "SHIPPED_DIR", "RLPolicy", "load_algo", "shipped_policy_dir"]
+__all__ = [
+    "ALGOS",
+    "SHIPPED_DIR",
+    "RLPolicy",
+    "ResidualAction",
+    "load_algo",
+    "residual_to_action",
+    "shipped_policy_dir",
+]
 
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data" / "policies"
 ALGOS = ("ppo", "sac")
@@ -37,6 +45,39 @@ def load_algo(name: str):
         return table[name.lower()]
     except KeyError:
         raise PolicyError(f"unknown algorithm {name!r}; expected one of {ALGOS}") from None
+
+
+def residual_to_action(pt, p_req_w: float, residual, span_w: float) -> np.ndarray:
+    """The environment's action for the genset command P_gen = P_req + r · span_w.
+
+    The residual parametrization (r in [-1, 1]) centres a learned policy on power
+    following: r = 0 makes the genset follow the demand. The command is clipped into
+    [P_gen,min, P_gen,max], the genset's range, before it is mapped to the action.
+    """
+    r = float(np.asarray(residual, dtype=float).reshape(-1)[0])
+    p = min(max(p_req_w + r * span_w, pt.p_gen_min_w), pt.p_gen_max_w)
+    a = 2.0 * (p - pt.p_gen_min_w) / (pt.p_gen_max_w - pt.p_gen_min_w) - 1.0
+    return np.array([min(max(a, -1.0), 1.0)], dtype=np.float32)
+
+
+def _action_wrapper_base():
+    import gymnasium as gym
+
+    return gym.ActionWrapper
+
+
+class ResidualAction(_action_wrapper_base()):
+    """Training wrapper: the agent's action is the residual r of :func:`residual_to_action`."""
+
+    def __init__(self, env, span_w: float):
+        super().__init__(env)
+        if not span_w > 0.0:
+            raise PolicyError(f"residual span must be positive; got {span_w} W")
+        self.span_w = float(span_w)
+
+    def action(self, action):
+        u = self.env.unwrapped
+        return residual_to_action(u.pt, u.p_req_w, action, self.span_w)
 
 
 def shipped_policy_dir(algo: str, objective: str) -> Path:
@@ -75,14 +116,23 @@ class RLPolicy(Policy):
                 self.obs_norm = pickle.load(f)  # our own VecNormalize statistics
         self.deterministic = bool(deterministic)
         self.path = model_file
+        self.residual_span_w = self.meta.get("residual_span_w")
+        self.pt = None
 
     @classmethod
-    def from_model(cls, model, obs_norm=None, name: str = "rl", objective: str = "fuel"):
+    def from_model(cls, model, obs_norm=None, name: str = "rl", objective: str = "fuel",
+                   residual_span_w: float | None = None, pt=None):  # fmt: skip
         """Wrap a model in memory (used during training by the evaluation callback)."""
         self = cls.__new__(cls)
         self.model, self.obs_norm = model, obs_norm
         self.meta, self.algo, self.name, self.objective = {}, "", name, objective
         self.deterministic, self.path = True, None
+        self.residual_span_w, self.pt = residual_span_w, pt
+        return self
+
+    def bind(self, pt) -> RLPolicy:
+        """Give the policy the powertrain it acts on (needed by the residual action)."""
+        self.pt = pt
         return self
 
     def act(self, inp: PolicyInput) -> np.ndarray:
@@ -92,7 +142,12 @@ class RLPolicy(Policy):
         if self.obs_norm is not None:
             obs = self.obs_norm.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
-        return np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
+        a = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
+        if self.residual_span_w:
+            if self.pt is None:
+                raise PolicyError(f"{self.name}: residual actions need bind(powertrain) first")
+            return residual_to_action(self.pt, inp.p_req_w, a, self.residual_span_w)
+        return a
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "algo": self.algo, "path": str(self.path)}

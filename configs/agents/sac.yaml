@@ -8,11 +8,13 @@ ExergyHEV-v0:
   buffer_size: 200000
   batch_size: 256
   learning_starts: 2000
-  gamma: 0.999
+  gamma: 0.99
   tau: 0.01
   train_freq: 4
   gradient_steps: 1
   ent_coef: "auto"
   policy_kwargs: "dict(net_arch=[64, 64])"
+  residual_span_kw: 60
   env_kwargs:
-    reward_weights: {cost: 1.0, soc: 0.0, terminal: 1.0}
+    reward_weights: {cost: 1.0, soc: 5.0, terminal: 1.0}
+    soc_initial: [0.5, 0.7]
