@@ -96,7 +96,7 @@ def padded_width(n_temp: int) -> int:
     return -(-int(n_temp) // PAD) * PAD
 
 
-@nb.njit(parallel=True, cache=True, boundscheck=False)
+@nb.njit(parallel=True, cache=True, boundscheck=False, nogil=True)
 def _stencil_padded(jp, s_idx, s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol, block, j_out,
                     pol_out):  # fmt: skip
     """:func:`stage_kernel_stencil` on a zero-padded cost-to-go ``jp`` [n_soc + 2, n_tp] and

@@ -21,9 +21,12 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 
 from dp_benchmark.grid import DPGrid, GridAxes, make_axes
@@ -42,6 +45,10 @@ from dp_benchmark.kernels import (
 from dp_benchmark.problem import REASON_NAMES, StageModel
 
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
+# Below this many evaluations per stage the kernel runs on one thread (a thread team's
+# start-up and barrier cost more than they save, worst on a busy machine); the next
+# stage's tables are built on another thread meanwhile.
+PARALLEL_MIN_EVALUATIONS = 30_000_000
 
 
 class InfeasibleProblemError(ValueError):
@@ -399,12 +406,26 @@ def solve(
     evaluations = 0
     t0 = time.perf_counter()
     t_side_s = 0.0
-    with _progress(progress, n) as bar:
+    per_stage = int(np.maximum(st.u_hi - st.u_lo, 0).sum()) * n_t
+    threads = 1 if per_stage < PARALLEL_MIN_EVALUATIONS else numba.get_num_threads()
+
+    def tables(k: int) -> tuple[TempTables, np.ndarray | None, float]:
+        ts = time.perf_counter()
+        tt = temp_tables(model, axes, k, dt)
+        coef = (
+            stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp) if kernel == "numba" else None
+        )
+        return tt, coef, time.perf_counter() - ts
+
+    pool = ThreadPoolExecutor(max_workers=1)
+    with _progress(progress, n) as bar, pool, _numba_threads(threads):
         task = bar.add_task("backward", total=n, rate="-")
+        ahead = pool.submit(tables, n - 1)
         for k in range(n - 1, -1, -1):
-            ts = time.perf_counter()
-            tt = temp_tables(model, axes, k, dt)
-            t_side_s += time.perf_counter() - ts
+            tt, coef, t_tab = ahead.result()
+            t_side_s += t_tab
+            if k > 0:
+                ahead = pool.submit(tables, k - 1)  # built while this stage's kernel runs
             i0, i1, j0, j1, f0, f1 = (int(v) for v in box[k])
             j_next = cost_to_go[k + 1]
             finite = j_next[j_next < INFEASIBLE]
@@ -416,9 +437,6 @@ def solve(
             u_hi = np.minimum(sk.u_hi, tt.u_last).astype(np.int32)
             u_hi = np.maximum(u_hi, u_lo)
             pol = policy[k] if policy is not None else scratch_pol
-            coef = None
-            if kernel == "numba":
-                coef = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp)
             if coef is not None:
                 pad_cost_to_go(j_next, jp)
                 ev = stage_kernel_stencil(
@@ -464,6 +482,17 @@ def solve(
         timings={"setup_s": setup_s, "temp_side_s": t_side_s},
         **fwd,
     )
+
+
+@contextmanager
+def _numba_threads(n: int):
+    """Run the numba parallel regions of this thread on ``n`` threads, then restore."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:
