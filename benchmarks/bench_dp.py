@@ -28,7 +28,7 @@ def bench_stage(model, numpy_rows: int = 200) -> dict[str, float]:
     """Evaluations per second of one paper-grid stage, numba kernel vs plain numpy."""
     from dp_benchmark import kernels as K
     from dp_benchmark.grid import load_grid, make_axes
-    from dp_benchmark.solver import soc_tables, temp_tables
+    from dp_benchmark.solver import ROW_BLOCK, soc_tables, temp_tables
 
     axes = make_axes(load_grid("paper"), model)
     st = soc_tables(model, axes)
@@ -42,13 +42,13 @@ def bench_stage(model, numpy_rows: int = 200) -> dict[str, float]:
     u_hi = np.maximum(np.minimum(st.u_hi, tt.u_last), u_lo).astype(np.int32)
     out = np.empty_like(j)
     pol = np.zeros((n_s, n_t), np.uint16)
-    coef = K.stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost)
+    coef = K.stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, K.padded_width(n_t))
     tol = np.float32(0.0)
 
     def numba_stage():
         if coef is not None:
             return K.stage_kernel_stencil(j, st.s_idx, st.s_w, u_lo, u_hi, coef, 0, n_s, 0, n_t,
-                                          tol, 4, out, pol)  # fmt: skip
+                                          tol, ROW_BLOCK, out, pol)  # fmt: skip
         return K.stage_kernel(j, st.s_idx, st.s_w, u_lo, u_hi, tt.t_idx, tt.t_w, tt.t_cost,
                               0, n_s, 0, n_t, tol, out, pol)  # fmt: skip
 
