@@ -1,6 +1,6 @@
 # SAC hyperparameters for ExergyHEV-v0 (rl-zoo3 format: keyed by environment id).
 ExergyHEV-v0:
-  n_timesteps: 100000
+  n_timesteps: 60000
   policy: "MlpPolicy"
   n_envs: 1
   normalize: "{'norm_obs': True, 'norm_reward': False}"
