@@ -10,7 +10,7 @@ d_soc | 1 | 0.001 / 0.0001 | paper §3.3 (paper grid)
 d_temp_c | °C | 2.0 / 1.0 | paper §3.3 (paper grid)
 d_p_batt_w | W | 1000 / 100 | paper §3.3 (paper grid)
 soc_min, soc_max | 1 | model (0.4, 0.8) | vehicle config, battery window
-temp_min_c, temp_max_c | °C | model (T0, T_gen,max) | vehicle config
+temp_min_c, temp_max_c | °C | model (T0, first point >= T_gen,max) | vehicle config
 p_batt_min_w, p_batt_max_w | W | model (pack limits) | cell-current limits over the window
 """
 
@@ -127,7 +127,13 @@ def make_axes(grid: DPGrid, model: Any) -> GridAxes:
     soc_lo = model.soc_min if grid.soc_min is None else grid.soc_min
     soc_hi = model.soc_max if grid.soc_max is None else grid.soc_max
     t_lo = model.t0_c if grid.temp_min_c is None else grid.temp_min_c
-    t_hi = model.t_gen_max_c if grid.temp_max_c is None else grid.temp_max_c
+    if grid.temp_max_c is None:
+        # the first grid point at or above T_gen,max, so that the whole admissible range
+        # (T0, T_gen,max] is on the grid (the solver treats states above it as infeasible)
+        cells = math.ceil((model.t_gen_max_c - t_lo) / grid.d_temp_c - 1e-9)
+        t_hi = t_lo + max(cells, 1) * grid.d_temp_c
+    else:
+        t_hi = grid.temp_max_c
     pb_lo, pb_hi = model.p_batt_range_w()
     if grid.p_batt_min_w is not None:
         pb_lo = grid.p_batt_min_w
@@ -138,7 +144,7 @@ def make_axes(grid: DPGrid, model: Any) -> GridAxes:
             f"grid SOC bounds [{soc_lo}, {soc_hi}] leave the model's window "
             f"[{model.soc_min}, {model.soc_max}]"
         )
-    if t_hi > model.t_gen_max_c + 1e-9:
+    if grid.temp_max_c is not None and t_hi > model.t_gen_max_c + 1e-9:
         raise GridError(f"grid temp_max_c {t_hi} exceeds T_gen,max {model.t_gen_max_c}")
     if t_lo > model.t_gen_initial_c + 1e-9:
         raise GridError(

@@ -44,6 +44,11 @@ from dp_benchmark.kernels import (
 )
 from dp_benchmark.problem import REASON_NAMES, StageModel
 
+# Slope of the T_gen penalty past the feasible T range, as the fraction of the cost bound
+# that one T cell costs. Bilinear interpolation with sub-cell moves smears the penalty's
+# kink over a few cells (upwind numerical diffusion), so a steep slope would leak into
+# states that never come near the limit; the forward pass enforces the limit exactly.
+T_PENALTY_FACTOR = 0.01
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
@@ -162,6 +167,9 @@ def temp_tables(model: StageModel, axes: GridAxes, k: int, dt_s: float) -> TempT
     idx, w, on = axis_index_weight(side.t_next_c, t[0], t[1] - t[0], n_t)
     reason = np.asarray(side.reason, np.int8).copy()
     reason[(reason == 0) & ~on & (side.t_next_c > t[-1])] = 8
+    # grid states above T_gen,max (the axis ends at the first point at or past it) are
+    # infeasible; they only carry the linear extension that interpolation next to it reads
+    reason[(reason == 0) & (t[None, :] > model.t_gen_max_c + 1e-9)] = 8
     ok = (reason == 0) & on
     cost = np.asarray(side.cost, np.float64) * dt_s
     if not np.isfinite(cost[ok]).all():
@@ -194,6 +202,95 @@ def _describe(reasons: np.ndarray, u: np.ndarray) -> tuple[str, str]:
             f"{REASON_NAMES[code]} for P_batt in [{sel.min() / 1e3:.1f}, {sel.max() / 1e3:.1f}] kW"
         )
     return top, "; ".join(parts)
+
+
+def _box_binding(
+    st: SocTables, tt: TempTables, rows: slice, cols: slice, mask: np.ndarray
+) -> tuple[Counter, dict[int, np.ndarray]]:
+    """Over the (state, control) pairs of the masked states [rows × cols]: how often each
+    constraint binds at once (SOC side first, then T side) and for which controls; code
+    -1 counts the pairs that are feasible now but lead to an infeasible next state."""
+    s = st.reason[rows]  # [R, U]
+    t = tt.reason[:, cols]  # [U, C]
+    m = mask.astype(np.float64)
+    # pairs with a feasible SOC side, per (control, T column)
+    free = (s == 0).T.astype(np.float64) @ m  # [U, C]
+    per_row = m.sum(axis=1)  # masked columns per row
+    counts: Counter = Counter()
+    controls: dict[int, np.ndarray] = {}
+    for code in np.unique(s[s != 0]):
+        hit = (s == code) * per_row[:, None]
+        if hit.sum() > 0:
+            counts[int(code)] = int(hit.sum())
+            controls[int(code)] = hit.sum(axis=0) > 0
+    for code in np.unique(t):
+        hit = free * (t == code)
+        if hit.sum() > 0:
+            key = -1 if code == 0 else int(code)
+            counts[key] += int(hit.sum())
+            controls[key] = controls.get(key, np.zeros(t.shape[0], bool)) | (hit.sum(axis=1) > 0)
+    return counts, controls
+
+
+def _empty_box_error(
+    model: StageModel,
+    axes: GridAxes,
+    st: SocTables,
+    tt: TempTables,
+    cost_to_go: np.ndarray,
+    box: np.ndarray,
+    k: int,
+    look_ahead: int = 200,
+) -> InfeasibleProblemError:
+    """The error for a stage whose whole box is infeasible, naming the binding constraint.
+
+    Constraints that bind at stage k itself are named with their P_batt ranges. Controls
+    that are feasible at stage k but only lead to infeasible states of stage k + 1 are
+    traced forward: the constraint named for them is the one that binds at the infeasible
+    states of the first later stage where one binds at once."""
+    u = axes.p_batt_w
+    n_s = axes.soc.size
+    i0, i1, j0, j1 = (int(v) for v in box[k, :4])
+    counts, controls = _box_binding(
+        st, tt, slice(i0, i1), slice(j0, j1), np.ones((i1 - i0, j1 - j0), bool)
+    )
+    parts = [
+        f"{REASON_NAMES[c]} for P_batt in [{u[controls[c]].min() / 1e3:.1f}, "
+        f"{u[controls[c]].max() / 1e3:.1f}] kW"
+        for c, _ in counts.most_common()
+        if c != -1
+    ]
+    now = Counter({c: v for c, v in counts.items() if c != -1})
+    top = REASON_NAMES[now.most_common(1)[0][0]] if now else None
+    if -1 in counts:
+        later, at = None, None
+        for kk in range(k + 1, min(k + 1 + look_ahead, model.n_stages)):
+            a, b, c, d = (int(v) for v in box[kk, :4])
+            bad = ~(cost_to_go[kk, a:b, c:d] < INFEASIBLE)
+            if not bad.any():
+                continue
+            tk = temp_tables(model, axes, kk, model.dt_s)
+            ck, _ = _box_binding(st, tk, slice(a, min(b, n_s)), slice(c, d), bad)
+            ck.pop(-1, None)
+            if ck:
+                later, at = REASON_NAMES[ck.most_common(1)[0][0]], kk
+                break
+        if later is None:
+            later, at = "SOC_FINAL", model.n_stages
+        sel = u[controls[-1]]
+        parts.append(
+            f"P_batt in [{sel.min() / 1e3:.1f}, {sel.max() / 1e3:.1f}] kW is feasible now but "
+            f"leads only to infeasible states, where {later} binds from stage {at} on"
+        )
+        if top is None or counts[-1] >= now.most_common(1)[0][1]:
+            top = later
+    return InfeasibleProblemError(
+        f"infeasible problem: no grid state in the reachable box at {_stage_text(model, k)} "
+        f"(SOC [{axes.soc[i0]:.4f}, {axes.soc[i1 - 1]:.4f}], T_gen [{axes.temp_c[j0]:.1f}, "
+        f"{axes.temp_c[j1 - 1]:.1f}] °C) can reach the end feasibly; binding: " + "; ".join(parts),
+        k,
+        top,
+    )
 
 
 def _stage_text(model: StageModel, k: int) -> str:
@@ -394,6 +491,7 @@ def solve(
     box, cost_bound = reachable_box(model, axes, st)
     tol = max(0.5 * (model.soc_final_max - model.soc_final_min), axes.soc[1] - axes.soc[0])
     slope = terminal_slope(cost_bound, tol)
+    slope_t = terminal_slope(cost_bound, axes.temp_c[1] - axes.temp_c[0], T_PENALTY_FACTOR)
     setup_s = time.perf_counter() - t_setup
 
     cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, np.float32)
@@ -417,6 +515,7 @@ def solve(
         )
         return tt, coef, time.perf_counter() - ts
 
+    scale_next = _abs_max_finite(cost_to_go[n])
     pool = ThreadPoolExecutor(max_workers=1)
     with _progress(progress, n) as bar, pool, _numba_threads(threads):
         task = bar.add_task("backward", total=n, rate="-")
@@ -428,8 +527,7 @@ def solve(
                 ahead = pool.submit(tables, k - 1)  # built while this stage's kernel runs
             i0, i1, j0, j1, f0, f1 = (int(v) for v in box[k])
             j_next = cost_to_go[k + 1]
-            finite = j_next[j_next < INFEASIBLE]
-            scale = float(np.max(np.abs(finite))) if finite.size else 0.0
+            scale = scale_next
             scale += float(np.max(np.abs(tt.t_cost[tt.t_cost < INFEASIBLE]), initial=0.0))
             tie_tol = np.float32(tie_rtol * scale)
             sk = st
@@ -449,17 +547,12 @@ def solve(
                     i0, i1, j0, j1, tie_tol, cost_to_go[k], pol,
                 )  # fmt: skip
             evaluations += int(ev)
-            _extend_rows(cost_to_go[k], axes.soc, i0, i1, j0, j1, f0, f1, slope)
             if not (cost_to_go[k, i0:i1, j0:j1] < INFEASIBLE).any():
-                reasons = tt.reason[:, j0]
-                top, text = _describe(reasons, axes.p_batt_w)
-                raise InfeasibleProblemError(
-                    f"infeasible problem: no grid state in the reachable box at "
-                    f"{_stage_text(model, k)} can reach the end feasibly; binding at "
-                    f"T_gen = {axes.temp_c[j0]:.1f} °C: {text}",
-                    k,
-                    top,
-                )
+                raise _empty_box_error(model, axes, st, tt, cost_to_go, box, k)
+            _extend_rows(cost_to_go[k], axes.soc, i0, i1, j0, j1, f0, f1, slope)
+            # the tie tolerance scales with the solved cost-to-go, not with the T penalty
+            scale_next = _abs_max_finite(cost_to_go[k])
+            _extend_temp(cost_to_go[k], axes.temp_c, min(f0, i0), max(f1, i1), slope_t)
             done = n - k
             el = time.perf_counter() - t0
             bar.update(task, advance=1, rate=f"{done / max(el, 1e-9):.1f}")
@@ -493,6 +586,35 @@ def _numba_threads(n: int):
         yield
     finally:
         numba.set_num_threads(before)
+
+
+def _abs_max_finite(j: np.ndarray) -> float:
+    finite = j[j < INFEASIBLE]
+    return float(np.max(np.abs(finite))) if finite.size else 0.0
+
+
+def _extend_temp(j, temp, i0, i1, slope) -> None:
+    """Fill the big-M cells of rows [i0, i1) above (below) their feasible T range with the
+    linear extension of the highest (lowest) feasible cell, ``slope`` per kelvin, clamped
+    at big-M: the T_gen constraint as a penalty on the distance past its boundary."""
+    blk = j[i0:i1]
+    ok = blk < INFEASIBLE
+    has = ok.any(axis=1)
+    if ok.all() or not has.any():
+        return
+    n_t = blk.shape[1]
+    r = np.flatnonzero(has & ~ok.all(axis=1))
+    sub = blk[r]
+    first = ok[r].argmax(axis=1)
+    last = n_t - 1 - ok[r, ::-1].argmax(axis=1)
+    t_first = temp[first][:, None]
+    t_last = temp[last][:, None]
+    j_first = sub[np.arange(r.size), first][:, None].astype(np.float64)
+    j_last = sub[np.arange(r.size), last][:, None].astype(np.float64)
+    hi = np.minimum(j_last + slope * (temp[None, :] - t_last), BIG)
+    lo = np.minimum(j_first + slope * (t_first - temp[None, :]), BIG)
+    sub = np.where(temp[None, :] > t_last, hi, np.where(temp[None, :] < t_first, lo, sub))
+    blk[r] = sub.astype(np.float32)
 
 
 def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:
@@ -570,7 +692,13 @@ def forward_pass(
         v[ok] = t_side.cost[ok] * dt + jn
         v[v >= INFEASIBLE] = np.inf
         if not np.isfinite(v).any():
-            reasons = np.where(s_side.reason != 0, s_side.reason, t_side.reason)
+            reasons = np.where(s_side.reason != 0, s_side.reason, t_side.reason).astype(np.int8)
+            # a next state off the grid counts as the limit it leaves by
+            reasons[(reasons == 0) & ~son] = np.where(s_side.soc_next[(reasons == 0) & ~son]
+                                                      < soc_ax[0], 3, 4)  # fmt: skip
+            reasons[(reasons == 0) & ~ton] = 8
+            if k == n - 1:
+                reasons[(reasons == 0) & ~inside] = 9
             top, text = _describe(reasons, u)
             raise InfeasibleProblemError(
                 f"forward pass: no feasible control at {_stage_text(model, k)} from SOC "
