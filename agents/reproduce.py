@@ -86,6 +86,7 @@ def reproduce(
     from agents.maps_report import write_maps
     from dp_benchmark import figures
     from dp_benchmark.results import machine_name
+    from dp_benchmark.solver import InfeasibleProblemError
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -107,6 +108,7 @@ def reproduce(
         mission_stats[name] = _mission_figure(mission_files[name], name, out / "missions")
     log(f"missions: {', '.join(missions)}" + (f" (first {horizon_s} s)" if horizon_s else ""))
 
+    failures: dict[tuple[str, str, str], str] = {}
     summaries: dict[tuple[str, str], dict] = {}
     trajs: dict[tuple[str, str], pd.DataFrame] = {}
     runs = [(name, obj, "poly") for name in missions for obj in OBJECTIVES]
@@ -120,8 +122,13 @@ def reproduce(
             summ = json.loads((folder / "summary.json").read_text())
             log(f"dp {name} {obj} ({costs}): up to date, skipped")
         else:
-            summ = run_solve(None, str(mission_files[name]), None, obj, grid, costs, folder,
-                             progress)  # fmt: skip
+            try:
+                summ = run_solve(None, str(mission_files[name]), None, obj, grid, costs,
+                                 folder, progress)  # fmt: skip
+            except InfeasibleProblemError as err:
+                failures[(name, obj, costs)] = str(err)
+                log(f"dp {name} {obj} ({costs}): FAILED: {err}")
+                continue
             _mark(folder, stamp)
             log(f"dp {name} {obj} ({costs}): {summ['objective_value']:.4g} "
                 f"{summ['objective_unit']} in {summ['solve_time_s']:.1f} s")  # fmt: skip
@@ -134,11 +141,11 @@ def reproduce(
 
     for name in missions:
         d = out / "dp" / name
-        tr = {obj: trajs[(name, obj)] for obj in OBJECTIVES}
+        tr = {obj: trajs[(name, obj)] for obj in OBJECTIVES if (name, obj) in trajs}
         figures.power_split(tr, f"Power split — {name}", d / "power_split.png")
         figures.states(tr, f"SOC and T_gen — {name}", d / "states.png")
         figures.cumulative(tr, f"Cumulative fuel and exergy — {name}", d / "cumulative.png")
-    figures.bars([summaries[(n, o)] for n in missions for o in OBJECTIVES], out / "dp" / "bars.png")
+    figures.bars([s for (n, o), s in summaries.items() if o in OBJECTIVES], out / "dp" / "bars.png")
     if ("munson", "fuel_table") in trajs:
         figures.power_split(
             {"poly": trajs[("munson", "fuel")], "table": trajs[("munson", "fuel_table")]},
@@ -147,9 +154,11 @@ def reproduce(
         )
 
     evaluation = _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log)
+    evaluation = evaluation[["mission", "objective", "policy", "objective_value_soc_corrected",
+                             "gap_to_dp_pct", "soc_final", "fuel_kg", "wall_time_s"]]  # fmt: skip
     found = findings(summaries, trajs)
     page = _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluation,
-                       machine_name(), time.perf_counter() - t_all)  # fmt: skip
+                       failures, machine_name(), time.perf_counter() - t_all)  # fmt: skip
     log(f"report: {page} ({time.perf_counter() - t_all:.0f} s in all)")
     return page
 
@@ -167,23 +176,53 @@ def _mission_figure(csv: Path, name: str, folder: Path) -> dict[str, float]:
     return {k: v for k, v in stats.items() if k != "name" and v is not None}
 
 
-def _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log) -> pd.DataFrame | None:
-    """Online policies against DP, when the evaluator is installed; None otherwise."""
-    try:
-        from agents.evaluate import evaluate_to_dir
-    except ImportError:
-        log("evaluate: the evaluator is not available, skipped")
-        return None
+ONLINE_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac")
+
+
+def _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log) -> pd.DataFrame:
+    """The online policies on every mission and objective against the DP optimum.
+
+    With ``retrain`` the PPO and SAC policies are trained anew (into ``policies/``) with the
+    shipped hyperparameters and evaluated in place of the shipped ones."""
+    from agents.evaluate import evaluate
+
     folder = out / "evaluate"
     stamp = _stamp(part="evaluate", grid=grid, horizon=horizon_s, missions=missions,
                    retrain=retrain)  # fmt: skip
     if _done(folder, stamp):
         log("evaluate: up to date, skipped")
-    else:
-        evaluate_to_dir(folder, missions=[str(mission_files[m]) for m in missions], grid=grid,
-                        retrain=retrain)  # fmt: skip
-        _mark(folder, stamp)
-    return pd.read_csv(folder / "results.csv")
+        return pd.read_csv(folder / "results.csv")
+    policies = list(ONLINE_POLICIES)
+    t = time.perf_counter()
+    if retrain:
+        from agents.train import train
+
+        for algo in ("ppo", "sac"):
+            for obj in OBJECTIVES:
+                target = out / "policies" / f"{algo}-{obj}"
+                log(f"train {algo} {obj} into {target}")
+                train(algo, obj, target, seed=0, resume=(target / "model.zip").is_file())
+        policies = [p for p in policies if p not in ("ppo", "sac")]
+    rows = []
+    for obj in OBJECTIVES:
+        chosen = policies + (
+            [str(out / "policies" / f"{a}-{obj}") for a in ("ppo", "sac")] if retrain else []
+        )
+        rows.append(
+            evaluate(
+                chosen,
+                [str(mission_files[m]) for m in missions],
+                [obj],
+                folder / obj,
+                grid=grid,
+                progress=False,
+            )  # fmt: skip
+        )
+    df = pd.concat(rows, ignore_index=True)
+    df.to_csv(folder / "results.csv", index=False)
+    _mark(folder, stamp)
+    log(f"evaluate: {len(df)} runs in {time.perf_counter() - t:.0f} s")
+    return df
 
 
 def _table(df: pd.DataFrame) -> str:
@@ -196,8 +235,8 @@ def _img(path: Path, root: Path, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")  # fmt: skip
 
 
-def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluation, machine,
-                wall_s) -> Path:  # fmt: skip
+def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluation, failures,
+                machine, wall_s) -> Path:  # fmt: skip
     from exms_gym.config import load_vehicle_config_with_sources
 
     cfg, sources = load_vehicle_config_with_sources()
@@ -221,11 +260,12 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
     for m in missions:
         row = {"mission": m}
         for i, o in enumerate(OBJECTIVES):
-            row[f"{o} ours [s]"] = summaries[(m, o)]["solve_time_s"]
+            ours = summaries.get((m, o))
+            row[f"{o} ours [s]"] = f"{ours['solve_time_s']:.1f}" if ours else "failed"
             if m in PAPER_TABLE3_MIN and horizon_s is None:
                 row[f"{o} paper [min]"] = PAPER_TABLE3_MIN[m][i]
         t3_rows.append(row)
-    g = summaries[(missions[0], "fuel")]["grid"]
+    g = next(iter(summaries.values()))["grid"]
     body = [
         "<h1>exms — exergy management strategies, reproduced</h1>",
         f"<p>Grid <b>{html.escape(grid)}</b> ({html.escape(json.dumps(g))}); "
@@ -244,6 +284,11 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
         _table(pd.DataFrame(dp_rows)),
         _img(out / "dp" / "bars.png", out, "Fig. 24 — summary over the missions"),
     ]
+    if failures:
+        body.append("<p><b>Solves that failed</b> (the report shows the others):</p>")
+        body.append(_table(pd.DataFrame(
+            [{"mission": m, "objective": o, "costs": c, "error": e}
+             for (m, o, c), e in failures.items()])))  # fmt: skip
     if (out / "dp" / "munson" / "fig14_poly_vs_table.png").is_file():
         tv = {c: summaries[("munson", k)]["p_gen_total_variation_kw"]
               for c, k in (("poly", "fuel"), ("table", "fuel_table"))}  # fmt: skip
@@ -262,8 +307,11 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
         "ΔP_batt 100 W.</p>",
         _table(pd.DataFrame(t3_rows)),
         "<h2>7. Online strategies against the DP optimum</h2>",
-        _table(evaluation) if evaluation is not None else
-        "<p>The evaluator of the online policies is not part of this build.</p>",
+        "<p>SOC-corrected objective of each policy and its gap to the DP optimum of the same "
+        "objective on the same mission (DP on the same grid); the correction prices the final "
+        "SOC deviation at the genset's best cost per unit of electrical energy along the "
+        "objective's operating line (exms_gym/soc_correction.py).</p>",
+        _table(evaluation),
     ]  # fmt: skip
     style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
              "table.t{border-collapse:collapse;font-size:90%}table.t td,table.t th"
