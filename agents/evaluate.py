@@ -81,7 +81,8 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
 
     The cache (``$EXMS_CACHE/dp``, default ``~/.cache/exms/dp``) keys the optimal P_batt
     sequence by the demand, the objective, the cost representation, the grid file's
-    content and the vehicle config's digest.
+    content, the vehicle config's digest and the DP solver's source (a changed solver
+    solves again).
     """
     from dp_benchmark.grid import load_grid
     from dp_benchmark.problem import PowertrainStageModel
@@ -92,7 +93,7 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     p_req = env.unwrapped.core.p_req_all[: int(env.unwrapped.core.mission_steps[0])]
     g = load_grid(grid)
     key = hashlib.sha256(
-        json.dumps([pt.objective, pt.costs, pt.cfg.digest(), repr(g)]).encode()
+        json.dumps([pt.objective, pt.costs, pt.cfg.digest(), repr(g), _solver_digest()]).encode()
         + np.ascontiguousarray(p_req).tobytes()
     ).hexdigest()[:20]
     file = _cache_dir() / f"{key}.npz"
@@ -113,6 +114,15 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     corr = SocCorrection.from_powertrain(pt)
     j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
     return DPReference(tr, j, solve_s, str(grid), cached)
+
+
+def _solver_digest() -> str:
+    import dp_benchmark
+
+    h = hashlib.sha256()
+    for f in sorted(Path(dp_benchmark.__file__).parent.glob("*.py")):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 class _PBattEnv:
