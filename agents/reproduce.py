@@ -156,6 +156,7 @@ def reproduce(
     evaluation = _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log)
     evaluation = evaluation[["mission", "objective", "policy", "objective_value_soc_corrected",
                              "gap_to_dp_pct", "soc_final", "fuel_kg", "wall_time_s"]]  # fmt: skip
+    evaluation = evaluation.astype({"gap_to_dp_pct": object}).fillna({"gap_to_dp_pct": "no DP"})
     found = findings(summaries, trajs)
     page = _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluation,
                        failures, machine_name(), time.perf_counter() - t_all)  # fmt: skip
