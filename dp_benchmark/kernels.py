@@ -304,3 +304,55 @@ def interp_cost_to_go(
     a = (1.0 - soc_w) * jd[soc_i, t_i] + soc_w * jd[soc_i + 1, t_i]
     b = (1.0 - soc_w) * jd[soc_i, t_i + 1] + soc_w * jd[soc_i + 1, t_i + 1]
     return (1.0 - t_w) * a + t_w * b
+
+
+@nb.njit(parallel=True, cache=True, boundscheck=False)
+def viable_temp_kernel(tv_next, s_idx, s_w, u_lo, u_hi, t_next, temp, t_max, i0, i1, tv_out):
+    """One backward stage of the viable T_gen bound over rows [i0, i1).
+
+    ``tv_next[i]`` (float64 [n_soc + 1], a −inf padding row last) is the highest T_gen at
+    SOC row i of stage k + 1 from which the end is reachable without breaking a constraint
+    of the T side; −inf where none is. For row i, control u moves SOC to SOC'(i, u), whose
+    bound is interpolated linearly between its two grid neighbours (the bound is smooth in
+    SOC), or taken from the one that has a bound where the other has none (so the viable
+    set does not erode by a SOC cell per stage at its edge); the highest T_gen at which u is feasible and
+    T'(T_gen, u) stays within that bound is found on the column ``t_next[u]``
+    (float64 [n_u, n_temp], T' at the grid temperatures; +inf where u is infeasible at that
+    temperature for a reason other than T_gen,max) and interpolated linearly between grid
+    points. ``tv_out[i]`` is the largest over the feasible controls, at most ``t_max``.
+    """
+    n_t = temp.size
+    n_s = tv_out.size - 1
+    for i in nb.prange(i0, i1):
+        best = -np.inf
+        for u in range(u_lo[i], u_hi[i]):
+            si = s_idx[i, u]
+            if si >= n_s:
+                continue
+            b = tv_next[si]
+            w = s_w[i, u]
+            if w > 0.0:
+                b1 = tv_next[si + 1]
+                if b1 > -np.inf and b > -np.inf:
+                    b = (1.0 - w) * b + w * b1
+                elif b1 > b:
+                    b = b1
+            if b == -np.inf:
+                continue
+            col = t_next[u]
+            # highest grid temperature with T' <= b, scanned from the top (the bound sits
+            # near T_gen,max wherever it matters, so the scan is short)
+            j = n_t - 1
+            while j >= 0 and not col[j] <= b:
+                j -= 1
+            if j < 0:
+                continue
+            t_star = temp[j]
+            if j + 1 < n_t and np.isfinite(col[j + 1]) and col[j + 1] > col[j]:
+                frac = (b - col[j]) / (col[j + 1] - col[j])
+                t_star = temp[j] + min(max(frac, 0.0), 1.0) * (temp[j + 1] - temp[j])
+            if t_star > t_max:
+                t_star = t_max
+            if t_star > best:
+                best = t_star
+        tv_out[i] = best

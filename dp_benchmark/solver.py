@@ -9,7 +9,11 @@ in float32 and the policy as uint16 control indices.
 
 Forward pass: from the continuous initial state, at every stage every control is
 evaluated at the actual state and the one minimizing c_k·dt + J_{k+1} (interpolated) is
-applied; the state follows the model's continuous dynamics, not the grid.
+applied; the state follows the model's continuous dynamics, not the grid. The backward
+pass also keeps, per stage and SOC row, the highest T_gen from which the rest of the
+mission can be run without breaking a T-side constraint (the viable bound); the forward
+pass prefers controls whose next state stays below it and backtracks (bounded) when it
+meets a dead end anyway (:func:`forward_pass`).
 
 An infeasible problem is refused with :class:`InfeasibleProblemError`, naming the stage
 and the binding constraint: before the backward pass where the forward bounds show it
@@ -41,6 +45,7 @@ from dp_benchmark.kernels import (
     stage_kernel_stencil,
     stage_numpy,
     stencil_coefficients,
+    viable_temp_kernel,
 )
 from dp_benchmark.problem import REASON_NAMES, StageModel
 
@@ -49,6 +54,11 @@ from dp_benchmark.problem import REASON_NAMES, StageModel
 # kink over a few cells (upwind numerical diffusion), so a steep slope would leak into
 # states that never come near the limit; the forward pass enforces the limit exactly.
 T_PENALTY_FACTOR = 0.01
+# The forward pass keeps this fraction of a T cell below the viable T_gen bound: the bound
+# is exact only up to its interpolation (linear in T' between grid temperatures and in SOC
+# between rows), errors of a few thousandths of a kelvin that add up while a trajectory
+# rides it; 0.02 K on the quick grid costs nothing measurable.
+VIABLE_MARGIN = 0.01
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
@@ -87,6 +97,9 @@ class TempTables:
     reason: np.ndarray  # int8 [n_u, n_temp]
     u_first: int
     u_last: int  # one past
+    # float64 [n_u, n_temp], T' at the grid temperatures; +inf where the control is
+    # infeasible there for a reason other than T_gen,max (for the viable T_gen bound)
+    t_next_c: np.ndarray | None = None
 
 
 @dataclass
@@ -110,6 +123,10 @@ class DPSolution:
     storage_bytes: int
     kernel: str
     timings: dict[str, float] = field(default_factory=dict)
+    # float64 [n_stages + 1, n_soc + 1]: the viable T_gen bound per stage and SOC row (a −inf
+    # padding row last); see :func:`viable_temp_bound`
+    t_viable_c: np.ndarray | None = None
+    backtracks: int = 0  # stages the forward pass undid after meeting a dead end
 
     @property
     def solve_time_s(self) -> float:
@@ -166,6 +183,7 @@ def temp_tables(model: StageModel, axes: GridAxes, k: int, dt_s: float) -> TempT
     n_t = t.size
     idx, w, on = axis_index_weight(side.t_next_c, t[0], t[1] - t[0], n_t)
     reason = np.asarray(side.reason, np.int8).copy()
+    t_next = np.where((reason == 0) | (reason == 8), np.asarray(side.t_next_c, np.float64), np.inf)
     reason[(reason == 0) & ~on & (side.t_next_c > t[-1])] = 8
     # grid states above T_gen,max (the axis ends at the first point at or past it) are
     # infeasible; they only carry the linear extension that interpolation next to it reads
@@ -185,6 +203,7 @@ def temp_tables(model: StageModel, axes: GridAxes, k: int, dt_s: float) -> TempT
         reason,
         first,
         last,
+        t_next,
     )
 
 
@@ -516,6 +535,8 @@ def solve(
         return tt, coef, time.perf_counter() - ts
 
     scale_next = _abs_max_finite(cost_to_go[n])
+    t_viable = np.full((n + 1, n_s + 1), -np.inf)
+    t_viable[n, :n_s] = model.t_gen_max_c
     pool = ThreadPoolExecutor(max_workers=1)
     with _progress(progress, n) as bar, pool, _numba_threads(threads):
         task = bar.add_task("backward", total=n, rate="-")
@@ -535,6 +556,11 @@ def solve(
             u_hi = np.minimum(sk.u_hi, tt.u_last).astype(np.int32)
             u_hi = np.maximum(u_hi, u_lo)
             pol = policy[k] if policy is not None else scratch_pol
+            # the viable T_gen bound of this stage, for the forward pass
+            viable_temp_kernel(
+                t_viable[k + 1], sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_next_c, axes.temp_c,
+                model.t_gen_max_c, 0, n_s, t_viable[k],
+            )  # fmt: skip
             if coef is not None:
                 pad_cost_to_go(j_next, jp)
                 ev = stage_kernel_stencil(
@@ -559,9 +585,9 @@ def solve(
     backward_s = time.perf_counter() - t0
 
     tf = time.perf_counter()
-    fwd = forward_pass(model, axes, cost_to_go, tie_rtol)
+    fwd = forward_pass(model, axes, cost_to_go, tie_rtol, t_viable)
     forward_s = time.perf_counter() - tf
-    storage = cost_to_go.nbytes + (policy.nbytes if policy is not None else 0)
+    storage = cost_to_go.nbytes + t_viable.nbytes + (policy.nbytes if policy is not None else 0)
     return DPSolution(
         axes=axes,
         cost_to_go=cost_to_go,
@@ -573,6 +599,7 @@ def solve(
         storage_bytes=int(storage),
         kernel=kernel,
         timings={"setup_s": setup_s, "temp_side_s": t_side_s},
+        t_viable_c=t_viable,
         **fwd,
     )
 
@@ -655,10 +682,43 @@ def initial_cost_to_go(model: StageModel, axes: GridAxes, j0: np.ndarray) -> flo
     return float(interp_cost_to_go(j0, si, sw, ti, tw)[0])
 
 
+def _viable_next(
+    t_viable: np.ndarray, soc_ax: np.ndarray, soc_next: np.ndarray, t_next: np.ndarray
+) -> np.ndarray:
+    """How far each next state lies below the viable T_gen bound of its stage [K] (negative:
+    past it), the bound read between its two SOC neighbours as in the backward pass."""
+    n_s = soc_ax.size
+    si, sw, son = axis_index_weight(soc_next, soc_ax[0], soc_ax[1] - soc_ax[0], n_s)
+    b0, b1 = t_viable[si], t_viable[np.minimum(si + 1, n_s)]
+    both = np.isfinite(b0) & np.isfinite(b1)
+    with np.errstate(invalid="ignore"):
+        lin = (1.0 - sw) * b0 + sw * b1
+    b = np.where(sw > 0, np.where(both, lin, np.maximum(b0, b1)), b0)
+    return np.where(son, b - t_next, -np.inf)
+
+
 def forward_pass(
-    model: StageModel, axes: GridAxes, cost_to_go: np.ndarray, tie_rtol: float = 4e-7
+    model: StageModel,
+    axes: GridAxes,
+    cost_to_go: np.ndarray,
+    tie_rtol: float = 4e-7,
+    t_viable: np.ndarray | None = None,
+    max_backtracks: int | None = None,
 ) -> dict[str, Any]:
-    """Re-minimize at the continuous state against the stored cost-to-go, stage by stage."""
+    """Re-minimize at the continuous state against the stored cost-to-go, stage by stage.
+
+    The cost-to-go only penalizes T_gen softly past each SOC row's feasible range, so the
+    greedy choice can walk into a state from which every control breaks a constraint (a
+    dead end: the generator at T_gen,max under a demand the battery cannot take over).
+    With ``t_viable`` (the backward pass's viable T_gen bound per stage and SOC row) the
+    controls whose next state stays within the bound are ranked first, each group by
+    c_k·dt + J_{k+1}; the rest follow, least violation first. A dead end met anyway (the
+    bound over-approximates the viable set) is undone by bounded backtracking: the bound
+    of the dead-end stage is lowered below the failed temperature at its SOC cell (by a
+    step that doubles with every failure there) and the previous stage takes its best
+    untried control under the lowered bound. ``max_backtracks`` (default 2·n_stages)
+    bounds the stages undone; the first dead end is reported when it runs out.
+    """
     n, dt = model.n_stages, model.dt_s
     soc_ax, t_ax, u = axes.soc, axes.temp_c, axes.p_batt_w
     ds, dtc = soc_ax[1] - soc_ax[0], t_ax[1] - t_ax[0]
@@ -671,48 +731,97 @@ def forward_pass(
             0,
             "SOC_FINAL",
         )
+    budget = 2 * n if max_backtracks is None else int(max_backtracks)
+    tv = None if t_viable is None else t_viable.copy()  # lowered where dead ends are met
     soc = np.empty(n + 1)
     temp = np.empty(n + 1)
     ctrl = np.empty(n, np.int64)
     cost = np.empty(n)
     soc[0], temp[0] = model.soc_initial, model.t_gen_initial_c
-    for k in range(n):
-        s_side = model.soc_side(np.full(u.size, soc[k]), u)
-        t_side = model.temp_side(k, np.full(u.size, temp[k]), u)
-        si, sw, son = axis_index_weight(s_side.soc_next, soc_ax[0], ds, soc_ax.size)
-        ti, tw, ton = axis_index_weight(t_side.t_next_c, t_ax[0], dtc, t_ax.size)
-        ok = (s_side.reason == 0) & (t_side.reason == 0) & son & ton
-        if k == n - 1:
-            inside = (s_side.soc_next >= model.soc_final_min) & (
-                s_side.soc_next <= model.soc_final_max
-            )
-            ok &= inside
-        v = np.full(u.size, np.inf)
-        jn = interp_cost_to_go(cost_to_go[k + 1], si[ok], sw[ok], ti[ok], tw[ok])
-        v[ok] = t_side.cost[ok] * dt + jn
-        v[v >= INFEASIBLE] = np.inf
-        if not np.isfinite(v).any():
-            reasons = np.where(s_side.reason != 0, s_side.reason, t_side.reason).astype(np.int8)
-            # a next state off the grid counts as the limit it leaves by
-            reasons[(reasons == 0) & ~son] = np.where(s_side.soc_next[(reasons == 0) & ~son]
-                                                      < soc_ax[0], 3, 4)  # fmt: skip
-            reasons[(reasons == 0) & ~ton] = 8
+    # per stage, for the current state: (v, next SOC, next T, stage cost, tried mask)
+    stages: list[tuple[np.ndarray, ...] | None] = [None] * n
+    fails = np.zeros(n + 1, np.int64)
+    strict = np.zeros(n, bool)
+    first_error: InfeasibleProblemError | None = None
+    backtracks = 0
+    k = 0
+    while k < n:
+        if stages[k] is None:
+            s_side = model.soc_side(np.full(u.size, soc[k]), u)
+            t_side = model.temp_side(k, np.full(u.size, temp[k]), u)
+            si, sw, son = axis_index_weight(s_side.soc_next, soc_ax[0], ds, soc_ax.size)
+            ti, tw, ton = axis_index_weight(t_side.t_next_c, t_ax[0], dtc, t_ax.size)
+            ok = (s_side.reason == 0) & (t_side.reason == 0) & son & ton
+            inside = None
             if k == n - 1:
-                reasons[(reasons == 0) & ~inside] = 9
-            top, text = _describe(reasons, u)
-            raise InfeasibleProblemError(
-                f"forward pass: no feasible control at {_stage_text(model, k)} from SOC "
-                f"{soc[k]:.5f}, T_gen {temp[k]:.2f} °C; binding: {text}",
-                k,
-                top,
+                inside = (s_side.soc_next >= model.soc_final_min) & (
+                    s_side.soc_next <= model.soc_final_max
+                )
+                ok &= inside
+            v = np.full(u.size, np.inf)
+            jn = interp_cost_to_go(cost_to_go[k + 1], si[ok], sw[ok], ti[ok], tw[ok])
+            v[ok] = t_side.cost[ok] * dt + jn
+            v[v >= INFEASIBLE] = np.inf
+            if not np.isfinite(v).any() and first_error is None:
+                first_error = _dead_end_error(model, k, soc[k], temp[k], u, soc_ax,
+                                              s_side, t_side, son, ton, inside)  # fmt: skip
+            stages[k] = (
+                v,
+                np.asarray(s_side.soc_next, np.float64),
+                np.asarray(t_side.t_next_c, np.float64),
+                np.asarray(t_side.cost, np.float64) * dt,
+                ~np.isfinite(v),  # tried (or infeasible)
             )
-        vmin = float(np.min(v))
-        tol = tie_rtol * (abs(vmin) + 1e-30)
-        best = int(np.flatnonzero(v <= vmin + tol)[0])
+        v, s_next, t_next, c_k, tried = stages[k]
+        free = ~tried
+        if not free.any():
+            # a dead end: undo the previous stage and steer it below this state
+            if k == 0 or backtracks >= budget:
+                assert first_error is not None
+                if backtracks:
+                    first_error.args = (
+                        f"{first_error.args[0]} (not avoided by {backtracks} stages of "
+                        "backtracking)",
+                    )
+                raise first_error
+            if tv is not None:
+                fails[k] += 1
+                step = 1e-3 * dtc * 2.0 ** min(fails[k] - 1, 30)
+                i = int(np.clip(np.floor((soc[k] - soc_ax[0]) / ds), 0, soc_ax.size - 1))
+                rows = slice(i, min(i + 2, soc_ax.size))
+                tv[k, rows] = np.minimum(tv[k, rows], temp[k] - step)
+            stages[k] = None
+            strict[k] = False
+            backtracks += 1
+            k -= 1
+            strict[k] = tv is not None
+            continue
+        if tv is not None:
+            margin = _viable_next(tv[k + 1], soc_ax, s_next, t_next)
+            inside_bound = free & (margin >= VIABLE_MARGIN * dtc)
+        else:
+            margin = np.zeros(u.size)
+            inside_bound = free
+        if not inside_bound.any() and strict[k]:
+            # backtracked into: only a control within the (lowered) bound may follow
+            tried[:] = True
+            continue
+        if inside_bound.any():
+            vv = np.where(inside_bound, v, np.inf)
+            vmin = float(np.min(vv))
+            tol = tie_rtol * (abs(vmin) + 1e-30)
+            best = int(np.flatnonzero(vv <= vmin + tol)[0])
+        else:
+            # nothing stays within the bound: the least violation first, then the cost
+            mm = np.where(free, margin, -np.inf)
+            top = np.flatnonzero(mm >= float(np.max(mm)) - 1e-9)
+            best = int(top[np.argmin(v[top])])
+        tried[best] = True
         ctrl[k] = best
-        cost[k] = float(t_side.cost[best]) * dt
-        soc[k + 1] = float(s_side.soc_next[best])
-        temp[k + 1] = float(t_side.t_next_c[best])
+        cost[k] = float(c_k[best])
+        soc[k + 1] = float(s_next[best])
+        temp[k + 1] = float(t_next[best])
+        k += 1
     return {
         "p_batt_w": u[ctrl].copy(),
         "control_index": ctrl,
@@ -721,4 +830,25 @@ def forward_pass(
         "stage_cost": cost,
         "optimal_cost_grid": j_init,
         "forward_cost": float(cost.sum()),
+        "backtracks": backtracks,
     }
+
+
+def _dead_end_error(
+    model, k, soc_k, temp_k, u, soc_ax, s_side, t_side, son, ton, inside
+) -> InfeasibleProblemError:
+    """The error for a forward-pass state without a feasible control, naming what binds."""
+    reasons = np.where(s_side.reason != 0, s_side.reason, t_side.reason).astype(np.int8)
+    # a next state off the grid counts as the limit it leaves by
+    off = (reasons == 0) & ~son
+    reasons[off] = np.where(s_side.soc_next[off] < soc_ax[0], 3, 4)
+    reasons[(reasons == 0) & ~ton] = 8
+    if inside is not None:
+        reasons[(reasons == 0) & ~inside] = 9
+    top, text = _describe(reasons, u)
+    return InfeasibleProblemError(
+        f"forward pass: no feasible control at {_stage_text(model, k)} from SOC "
+        f"{soc_k:.5f}, T_gen {temp_k:.2f} °C; binding: {text}",
+        k,
+        top,
+    )
