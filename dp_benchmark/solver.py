@@ -54,6 +54,9 @@ from dp_benchmark.problem import REASON_NAMES, StageModel
 # kink over a few cells (upwind numerical diffusion), so a steep slope would leak into
 # states that never come near the limit; the forward pass enforces the limit exactly.
 T_PENALTY_FACTOR = 0.01
+# Stages' worth of the most expensive running cost that missing the terminal window by its
+# tolerance costs (the terminal penalty's slope, see solve()).
+TERMINAL_STAGES = 10.0
 # The forward pass keeps this fraction of a T cell below the viable T_gen bound: the bound
 # is exact only up to its interpolation (linear in T' between grid temperatures and in SOC
 # between rows), errors of a few thousandths of a kelvin that add up while a trajectory
@@ -509,7 +512,12 @@ def solve(
     st = soc_tables(model, axes)
     box, cost_bound = reachable_box(model, axes, st)
     tol = max(0.5 * (model.soc_final_max - model.soc_final_min), axes.soc[1] - axes.soc[0])
-    slope = terminal_slope(cost_bound, tol)
+    # Missing the SOC window by its tolerance costs as much as the TERMINAL_STAGES most
+    # expensive stages: far more than that much charge is worth, yet a slope of the order of
+    # the cost-to-go's own, so that bilinear interpolation does not smear a cliff into the
+    # interior (a slope of ten whole-mission costs per tolerance biased the cost-to-go by
+    # 10-20 % and made the optimum lose to a charge-sustaining ECMS by about 5 %).
+    slope = terminal_slope(cost_bound / max(n, 1), tol, TERMINAL_STAGES)
     slope_t = terminal_slope(cost_bound, axes.temp_c[1] - axes.temp_c[0], T_PENALTY_FACTOR)
     setup_s = time.perf_counter() - t_setup
 
@@ -657,8 +665,7 @@ def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:
 
 
 def terminal_slope(cost_bound: float, tol: float, factor: float = 10.0) -> float:
-    """Slope of the terminal penalty: missing the window by ``tol`` costs ``factor`` times
-    the most any feasible path can cost, so the optimum ends inside the window."""
+    """Slope of a penalty: overshooting by ``tol`` costs ``factor`` times ``cost_bound``."""
     return factor * max(cost_bound, 1e-12) / tol
 
 
