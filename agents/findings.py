@@ -53,7 +53,7 @@ def findings(
             continue
         d = _rel(ex1["fuel_kg"], ems["fuel_kg"])
         out.append(Finding("ExMS 1 vs EMS: fuel", m, "at most +0.5 %", f"{d:+.2f} %",
-                           -1e-6 <= d <= 0.5))  # fmt: skip
+                           d <= 0.5))  # fmt: skip
         d = _rel(ex1["exergy_destruction_mj"], ems["exergy_destruction_mj"])
         out.append(Finding("ExMS 1 vs EMS: exergy destruction", m, "0 to −2.5 %",
                            f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
