@@ -30,11 +30,15 @@ def main() -> None:
             del os.environ["EXMS_CACHE_DIR"]
         else:
             os.environ["EXMS_CACHE_DIR"] = old
-    print(f"genset maps: cold build {cold:.2f} s, warm load {warm * 1e3:.1f} ms "
-          f"(ratio {cold / warm:.0f}x)")
+    print(
+        f"genset maps: cold build {cold:.2f} s, warm load {warm * 1e3:.1f} ms "
+        f"(ratio {cold / warm:.0f}x)"
+    )
     for obj, fit in maps.fits.items():
-        print(f"  fit {obj:<20s} degree {fit.degree:2d}  RMSE {fit.rmse_pct:6.2f} %  "
-              f"(paper {fit.paper_rmse_pct:.2f} %)")
+        print(
+            f"  fit {obj:<20s} degree {fit.degree:2d}  RMSE {fit.rmse_pct:6.2f} %  "
+            f"(paper {fit.paper_rmse_pct:.2f} %)"
+        )
 
     pt = Powertrain(cfg, "fuel", maps=maps)
     pt.step_scalar(0.6, 30.0, 10e3, 50e3)
@@ -59,7 +63,11 @@ def main() -> None:
     t = time.perf_counter()
     pt.step(soc, tg, pb, pr)
     grid = time.perf_counter() - t
-    print(f"powertrain one point: step_scalar {scalar * 1e6:.2f} us, step() on scalars "
-          f"{single_array * 1e6:.1f} us")
-    print(f"powertrain grid of {size:,} points: {grid:.3f} s = {size / grid / 1e6:.1f} M points/s "
-          f"({single_array * size / grid:.0f}x the per-call rate of step() on one point)")
+    print(
+        f"powertrain one point: step_scalar {scalar * 1e6:.2f} us, step() on scalars "
+        f"{single_array * 1e6:.1f} us"
+    )
+    print(
+        f"powertrain grid of {size:,} points: {grid:.3f} s = {size / grid / 1e6:.1f} M points/s "
+        f"({single_array * size / grid:.0f}x the per-call rate of step() on one point)"
+    )

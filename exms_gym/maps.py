@@ -171,9 +171,7 @@ def _degrees(cfg: VehicleConfig) -> dict[str, tuple[int, float]]:
     }
 
 
-def fit_costs(
-    p_gen_w: np.ndarray, cost: np.ndarray, degree: int, paper_rmse_pct: float
-) -> PolyFit:
+def fit_costs(p_gen_w: np.ndarray, cost: np.ndarray, degree: int, paper_rmse_pct: float) -> PolyFit:
     """Least-squares polynomial of ``degree`` in scaled P_gen at each node (rows of ``cost``)."""
     if degree >= p_gen_w.size:
         raise ValueError(

@@ -2,6 +2,7 @@ import copy
 
 import pytest
 import yaml
+from pydantic import ValidationError
 
 from exms_gym.config import DEFAULT_VEHICLE, ConfigError, load_vehicle_config, parse_vehicle_config
 
@@ -19,7 +20,7 @@ def test_default_loads_frozen_with_a_source_for_every_value(raw):
     assert cfg.battery.n_series == 124 and cfg.battery.n_parallel == 5
     n_leaves = sum(len(section) for section in raw.values())
     assert len(sources) == n_leaves and all(sources.values())
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         cfg.vehicle.mass_kg = 1.0  # frozen
     assert cfg.digest() == load_vehicle_config().digest()
 

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
 
 def maps(
-    out: Path = typer.Option(..., "--out", help="Output folder."),
-    vehicle: Path | None = typer.Option(None, "--vehicle", help="Vehicle YAML file."),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")],
+    vehicle: Annotated[Path | None, typer.Option("--vehicle", help="Vehicle YAML file.")] = None,
 ) -> None:
     """Write the engine, generator and operating-line maps, the fits and their figures."""
     from rich.console import Console
@@ -32,7 +33,9 @@ def maps(
     for col in ("objective", "degree", "RMSE %", "paper RMSE %"):
         table.add_column(col)
     for obj, fit in summary["fits"].items():
-        table.add_row(obj, str(fit["degree"]), f"{fit['rmse_pct']:.2f}", f"{fit['paper_rmse_pct']:.2f}")
+        table.add_row(
+            obj, str(fit["degree"]), f"{fit['rmse_pct']:.2f}", f"{fit['paper_rmse_pct']:.2f}"
+        )
     console.print(table)
     console.print(
         f"P_gen range up to {summary['p_gen_max_w'] / 1e3:.0f} kW; "
