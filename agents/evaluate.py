@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,7 +61,9 @@ def objective_units(objective: str) -> tuple[str, float]:
 
 
 def _cache_dir() -> Path:
-    return Path(os.environ.get("EXMS_CACHE", Path.home() / ".cache" / "exms")) / "dp"
+    from exms_gym.maps import cache_dir
+
+    return cache_dir() / "dp"
 
 
 @dataclass(frozen=True)
