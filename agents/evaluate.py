@@ -80,7 +80,7 @@ class DPReference:
 def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> DPReference:
     """Solve (or load from the cache) the DP of ``pt.objective`` on ``mission``.
 
-    The cache (``$EXMS_CACHE/dp``, default ``~/.cache/exms/dp``) keys the optimal P_batt
+    The cache (``$EXMS_CACHE_DIR/dp``, default ``~/.cache/exms/dp``) keys the optimal P_batt
     sequence by the demand, the objective, the cost representation, the grid file's
     content, the vehicle config's digest and the DP solver's source (a changed solver
     solves again).

@@ -23,7 +23,7 @@ def setup(tmp_path_factory):
 
 
 def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
-    monkeypatch.setenv("EXMS_CACHE", str(setup / "cache"))
+    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: setup / "cache" / "dp")
     out = setup / "out"
     df = evaluate(["dp", "power_follower", "aecms"], [str(setup / "short.csv")], ["fuel"], out,
                   grid=str(setup / "grid.yaml"), progress=False)  # fmt: skip
