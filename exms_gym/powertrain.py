@@ -33,6 +33,7 @@ from math import sqrt
 import numba as nb
 import numpy as np
 
+from exms_gym.checks import finite as _finite
 from exms_gym.components.battery import BatteryPack
 from exms_gym.config import VehicleConfig, load_vehicle_config
 from exms_gym.maps import COST_COLUMN, OBJECTIVES, GensetMaps, check_objective, load_maps
@@ -290,13 +291,6 @@ class StepResult:
     @property
     def feasible(self) -> np.ndarray:
         return self.reason == 0
-
-
-def _finite(name: str, value) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite; got NaN or infinite values")
-    return arr
 
 
 class Powertrain:

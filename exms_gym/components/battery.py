@@ -67,22 +67,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exms_gym.checks import finite as _finite
 from exms_gym.config import BatteryConfig, ReferenceConfig
 
 __all__ = ["BatteryPack", "BatteryStep", "ocp_graphite_v", "ocp_nmc811_v"]
 
 _T_OCV_REF_K = 298.15  # reference temperature of the OCP fits (Chen et al. 2020)
-
-
-def _finite(name: str, x: object) -> np.ndarray:
-    """``x`` as a float array; ValueError naming ``name`` if any entry is NaN or infinite."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be numeric: {err}") from None
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite (got NaN or infinite values)")
-    return arr
 
 
 def _temperature(name: str, x: object) -> np.ndarray:

@@ -153,6 +153,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exms_gym.checks import finite as _finite
 from exms_gym.components import thermo
 from exms_gym.components.thermo import AR, CO2, H2O, N2, O2, R_GAS
 from exms_gym.config import EngineConfig, ReferenceConfig
@@ -234,14 +235,6 @@ class EnginePoint:
         import pandas as pd
 
         return pd.DataFrame({k: np.ravel(v) for k, v in self.as_dict().items()})
-
-
-def _finite(name: str, x: ArrayLike) -> FloatArray:
-    arr = np.asarray(x, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
-        idx = tuple(np.argwhere(~np.isfinite(arr))[0])
-        raise ValueError(f"{name} must be finite, got {arr[idx]} at index {idx}")
-    return arr
 
 
 class DieselEngine:

@@ -78,6 +78,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exms_gym.checks import finite as _finite
+from exms_gym.checks import positive as _positive
 from exms_gym.config import GeneratorConfig, ReferenceConfig
 
 __all__ = ["GeneratorPoint", "InductionGenerator"]
@@ -90,24 +92,6 @@ _U_TOL = 1e-6  # breakdown u tolerance (the power error is second order in it)
 _U_MAX = 1.0 - 1e-9  # u = 1 is zero stator frequency
 _MAX_ITER = 100  # secant iterations (convergence comes in ~5-10)
 _REL_TOL = 1e-12  # power residual, relative to max(|target|, 1 kW)
-
-
-def _finite(name: str, x: object) -> np.ndarray:
-    """``x`` as a float array; ValueError naming ``name`` if any entry is NaN or infinite."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be numeric: {err}") from None
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite (got NaN or infinite values)")
-    return arr
-
-
-def _positive(name: str, x: object) -> np.ndarray:
-    arr = _finite(name, x)
-    if np.any(arr <= 0.0):
-        raise ValueError(f"{name} must be positive (minimum given {arr.min()!r})")
-    return arr
 
 
 def _non_negative(name: str, x: object) -> np.ndarray:

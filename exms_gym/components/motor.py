@@ -49,20 +49,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exms_gym.checks import finite as _finite
 from exms_gym.config import MotorConfig, ReferenceConfig, VehicleBodyConfig
 
 FloatArray = NDArray[np.float64]
 
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 _ENVELOPE_RTOL = 1e-9
-
-
-def _finite(name: str, x: ArrayLike) -> FloatArray:
-    arr = np.asarray(x, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
-        idx = tuple(np.argwhere(~np.isfinite(arr))[0])
-        raise ValueError(f"{name} must be finite, got {arr[idx]} at index {idx}")
-    return arr
 
 
 def _positive_temperature(t_k: ArrayLike) -> FloatArray:

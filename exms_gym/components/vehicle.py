@@ -27,17 +27,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exms_gym.checks import finite as _finite
 from exms_gym.config import VehicleBodyConfig
 
 FloatArray = NDArray[np.float64]
-
-
-def _finite(name: str, x: ArrayLike) -> FloatArray:
-    arr = np.asarray(x, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
-        idx = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"{name} must be finite, got {arr[tuple(idx)]} at index {tuple(idx)}")
-    return arr
 
 
 class VehicleDynamics:
