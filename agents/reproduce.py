@@ -226,8 +226,15 @@ def _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log) -> pd
     return df
 
 
+def _number(v: float) -> str:
+    """Four significant digits, without an exponent for ordinary magnitudes."""
+    if v != 0 and not 1e-3 <= abs(v) < 1e7:
+        return f"{v:.4g}"
+    return f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.4g}"
+
+
 def _table(df: pd.DataFrame) -> str:
-    return df.to_html(index=False, border=0, classes="t", float_format=lambda v: f"{v:.4g}")
+    return df.to_html(index=False, border=0, classes="t", float_format=_number)
 
 
 def _img(path: Path, root: Path, caption: str) -> str:
