@@ -51,8 +51,12 @@ BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo"
 RESULT_COLUMNS = (
     "mission", "objective", "policy", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
     "soc_final", "objective_value", "objective_value_soc_corrected", "gap_to_dp_pct",
-    "wall_time_s",
+    "wall_time_s", "infeasible_steps",
 )  # fmt: skip
+# ``infeasible_steps``: steps at which no command met every constraint of Eq. (18) (the
+# environment then applied the least-violating one). A policy with such steps did not run
+# the mission within the model's limits, so its gap to the DP, which never violates them,
+# is not a like-for-like comparison.
 
 
 def objective_units(objective: str) -> tuple[str, float]:
@@ -206,6 +210,7 @@ def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | Non
         "objective_value_soc_corrected": corrected_si * f,
         "gap_to_dp_pct": gap,
         "wall_time_s": tr.wall_time_s,
+        "infeasible_steps": int(tr.extra.get("unsustainable_steps", 0)),
     }
 
 

@@ -155,7 +155,8 @@ def reproduce(
 
     evaluation = _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log)
     evaluation = evaluation[["mission", "objective", "policy", "objective_value_soc_corrected",
-                             "gap_to_dp_pct", "soc_final", "fuel_kg", "wall_time_s"]]  # fmt: skip
+                             "gap_to_dp_pct", "infeasible_steps", "soc_final", "fuel_kg",
+                             "wall_time_s"]]  # fmt: skip
     evaluation = evaluation.astype({"gap_to_dp_pct": object}).fillna({"gap_to_dp_pct": "no DP"})
     found = findings(summaries, trajs)
     page = _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluation,
@@ -318,7 +319,10 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
         "<p>SOC-corrected objective of each policy and its gap to the DP optimum of the same "
         "objective on the same mission (DP on the same grid); the correction prices the final "
         "SOC deviation at the genset's best cost per unit of electrical energy along the "
-        "objective's operating line (exms_gym/soc_correction.py).</p>",
+        "objective's operating line (exms_gym/soc_correction.py). <i>infeasible_steps</i> "
+        "counts the steps at which no command met every constraint (the environment then "
+        "applied the least-violating one): a policy with such steps left the model's limits, "
+        "which the DP never does, so its gap is not like for like.</p>",
         _table(evaluation),
     ]  # fmt: skip
     style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"

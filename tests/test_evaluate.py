@@ -32,6 +32,7 @@ def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
     dp = df[df.policy == "dp"].iloc[0]
     assert dp.gap_to_dp_pct == 0.0
     assert abs(dp.soc_final - 0.6) <= 0.001 + 1e-9
+    assert dp.infeasible_steps == 0 and (df.infeasible_steps >= 0).all()
     assert np.isfinite(df.gap_to_dp_pct).all()
     # objective_value is the fuel for the fuel objective, through the polynomial fit of
     # the running cost (costs="poly") where fuel_kg is the table's: close, not equal
@@ -55,3 +56,20 @@ def test_unknown_policy_is_refused(setup):
 
     with pytest.raises(PolicyError, match="unknown policy"):
         make_policy("nope", Powertrain(objective="fuel"), str(setup / "short.csv"))
+
+
+def test_steps_without_a_feasible_command_are_counted(tmp_path):
+    from agents.policies.base import make_env, simulate
+    from agents.policies.rule_based import PowerFollower
+    from exms_gym.powertrain import Powertrain
+
+    # a ramp to 19.5 m/s, then 3 s at 1 m/s²: about 330 kW asked of the bus, more than the
+    # genset (237 kW) and the battery (about 57 kW) give together, within the motors' reach
+    t = np.arange(46.0)
+    v = np.minimum(0.5 * t, 19.5) + np.clip(t - 40.0, 0.0, 3.0)
+    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.0, "aux_power_w": 0.0}).to_csv(
+        tmp_path / "peak.csv", index=False
+    )
+    pt = Powertrain(objective="fuel")
+    tr = simulate(PowerFollower(pt), make_env(pt, str(tmp_path / "peak.csv")))
+    assert tr.extra["unsustainable_steps"] >= 1
