@@ -139,7 +139,7 @@ def _inputs_key(mission, cycle, aux_kw, objective, grid, costs) -> str:
 
 @app.command("compare")
 def compare_cmd(
-    mission: str = typer.Option("munson", "--mission"),
+    mission: str = typer.Option(None, "--mission", help="Shipped mission (default munson)."),
     cycle: str = _CYCLE,
     aux_kw: float = _AUX,
     grid: str = _GRID,
@@ -157,6 +157,8 @@ def compare_cmd(
     from dp_benchmark import figures
     from dp_benchmark.results import machine_name
 
+    if mission is None and cycle is None:
+        mission = "munson"
     base = Path(out)
     base.mkdir(parents=True, exist_ok=True)
     summaries, trajs = [], {}

@@ -1,0 +1,51 @@
+"""`exms dp export`, `solve --problem` and `compare` on a short cycle."""
+
+import json
+
+import numpy as np
+import pandas as pd
+from typer.testing import CliRunner
+
+from agents.cli import app
+
+
+def _cycle(tmp_path):
+    t = np.arange(41.0)
+    v = np.minimum(0.4 * t, 8.0)
+    path = tmp_path / "short.csv"
+    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.01}).to_csv(path, index=False)
+    return path
+
+
+def test_export_then_solve_the_exported_problem(tmp_path):
+    cyc = _cycle(tmp_path)
+    run = CliRunner().invoke
+    res = run(app, ["dp", "export", "--cycle", str(cyc), "--objective", "heat_exergy",
+                    "--out", str(tmp_path / "p.npz"), "--no-progress"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    with np.load(tmp_path / "p.npz") as z:
+        for key in ("p_req_w", "soc_grid", "running_cost", "gen_loss_w", "optimal_cost"):
+            assert key in z.files and np.isfinite(z[key]).all(), key
+        optimal = float(z["optimal_cost"])
+    res = run(app, ["dp", "solve", "--problem", str(tmp_path / "p.npz"),
+                    "--out", str(tmp_path / "sol"), "--no-progress"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    summ = json.loads((tmp_path / "sol" / "summary.json").read_text())
+    assert summ["stored_optimal_cost"] == optimal
+    assert abs(summ["optimal_cost"] - optimal) <= 1e-9 * abs(optimal)
+    assert (tmp_path / "sol" / "p_batt_w.csv").is_file()
+
+
+def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
+    cyc = _cycle(tmp_path)
+    out = tmp_path / "cmp"
+    args = ["dp", "compare", "--cycle", str(cyc), "--out", str(out), "--no-progress"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    for name in ("bars.png", "power_split.png", "states.png", "cumulative.png", "table3.md"):
+        assert (out / name).is_file(), name
+    heat = {o: json.loads((out / o / "summary.json").read_text())["heat_exergy_mj"]
+            for o in ("fuel", "exergy_destruction", "heat_exergy")}  # fmt: skip
+    assert heat["heat_exergy"] <= min(heat.values()) * (1 + 1e-3)
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0 and again.output.count("already solved") == 3
