@@ -45,18 +45,18 @@ def findings(
     out: list[Finding] = []
     missions = sorted({m for m, _ in summaries}, key=lambda m: (m not in MUNSON, m))
     for m in missions:
-        try:
-            ems = summaries[(m, "fuel")]
-            ex1 = summaries[(m, "exergy_destruction")]
-            ex2 = summaries[(m, "heat_exergy")]
-        except KeyError:
+        ems = summaries.get((m, "fuel"))
+        ex1 = summaries.get((m, "exergy_destruction"))
+        ex2 = summaries.get((m, "heat_exergy"))
+        if ems is None or ex2 is None:
             continue
-        d = _rel(ex1["fuel_kg"], ems["fuel_kg"])
-        out.append(Finding("ExMS 1 vs EMS: fuel", m, "at most +0.5 %", f"{d:+.2f} %",
-                           d <= 0.5))  # fmt: skip
-        d = _rel(ex1["exergy_destruction_mj"], ems["exergy_destruction_mj"])
-        out.append(Finding("ExMS 1 vs EMS: exergy destruction", m, "0 to −2.5 %",
-                           f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
+        if ex1 is not None:
+            d = _rel(ex1["fuel_kg"], ems["fuel_kg"])
+            out.append(Finding("ExMS 1 vs EMS: fuel", m, "at most +0.5 %", f"{d:+.2f} %",
+                               d <= 0.5))  # fmt: skip
+            d = _rel(ex1["exergy_destruction_mj"], ems["exergy_destruction_mj"])
+            out.append(Finding("ExMS 1 vs EMS: exergy destruction", m, "0 to −2.5 %",
+                               f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
         d = _rel(ex2["heat_exergy_mj"], ems["heat_exergy_mj"])
         out.append(Finding("ExMS 2 vs EMS: heat exergy", m, "at least −19 %", f"{d:+.2f} %",
                            d < 0))  # fmt: skip
@@ -66,7 +66,7 @@ def findings(
         out.append(Finding("ExMS 2 vs EMS: exergy destruction", m, "at least +14 %",
                            f"{d:+.2f} %", d > 0))  # fmt: skip
         t_max = {obj: summaries[(m, obj)]["t_gen_max_c"] for obj in
-                 ("fuel", "exergy_destruction", "heat_exergy")}  # fmt: skip
+                 ("fuel", "exergy_destruction", "heat_exergy") if (m, obj) in summaries}  # fmt: skip
         hottest = max(t_max, key=t_max.get)
         out.append(Finding("ExMS 2 gives the highest generator temperature", m,
                            "ExMS 2 highest", f"highest: {hottest} "

@@ -43,3 +43,11 @@ def test_missing_objectives_give_no_finding():
     s = _summaries()
     del s[("munson-slope", "fuel")]
     assert findings(s, {}) == []
+
+
+def test_without_exms1_the_exms2_findings_remain():
+    s = _summaries()
+    del s[("munson-slope", "exergy_destruction")]
+    claims = [f.claim for f in findings(s, {})]
+    assert "ExMS 2 vs EMS: heat exergy" in claims
+    assert not any(c.startswith("ExMS 1") for c in claims)
