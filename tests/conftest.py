@@ -6,6 +6,11 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# property tests draw the same examples on every run, so a result does not depend on luck
+settings.register_profile("exms", derandomize=True, deadline=None)
+settings.load_profile("exms")
 
 # the disk cache of derived data lives inside the test session's temporary area unless set
 os.environ.setdefault("EXMS_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".exms_cache"))

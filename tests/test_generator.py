@@ -215,12 +215,13 @@ def test_thermal_model(gen):
 @settings(max_examples=30, deadline=None)
 @given(
     rpm=st.floats(800.0, 2100.0),
-    p_kw=st.floats(0.0, 230.0),
+    p_kw=st.floats(0.0, 185.0),
     t_c=st.floats(0.0, 130.0),
 )
 def test_single_points_balance(gen, rpm, p_kw, t_c):
     pt = gen.at_electrical_power(rpm * RPM, p_kw * 1e3, t_c + 273.15)
-    assert pt.feasible  # 230 kW lies below the breakdown power everywhere in range
+    # the breakdown power is lowest at 800 rpm and 130 °C, about 191 kW
+    assert pt.feasible
     assert float(pt.p_elec_w) == pytest.approx(p_kw * 1e3, rel=1e-9, abs=1e-6)
     residual = pt.p_mech_w - pt.p_elec_w - pt.p_loss_w
     assert abs(float(residual)) < 1e-9 * float(pt.p_mech_w)
