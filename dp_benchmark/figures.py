@@ -30,6 +30,13 @@ def _cumulative(traj: pd.DataFrame) -> dict[str, np.ndarray]:
     }
 
 
+def _finish(plt, fig, title: str, path: Path) -> None:
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def power_split(trajs: dict[str, pd.DataFrame], title: str, path: Path) -> None:
     plt = _plt()
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
@@ -43,10 +50,7 @@ def power_split(trajs: dict[str, pd.DataFrame], title: str, path: Path) -> None:
     ax[2].set_ylabel("P_batt [kW]")
     ax[2].set_xlabel("t [s]")
     ax[1].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish(plt, fig, title, path)
 
 
 def states(trajs: dict[str, pd.DataFrame], title: str, path: Path) -> None:
@@ -59,10 +63,7 @@ def states(trajs: dict[str, pd.DataFrame], title: str, path: Path) -> None:
     ax[1].set_ylabel("T_gen [°C]")
     ax[1].set_xlabel("t [s]")
     ax[0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish(plt, fig, title, path)
 
 
 def cumulative(trajs: dict[str, pd.DataFrame], title: str, path: Path) -> None:
@@ -74,10 +75,7 @@ def cumulative(trajs: dict[str, pd.DataFrame], title: str, path: Path) -> None:
             a.set_ylabel(lab)
     ax[-1].set_xlabel("t [s]")
     ax[0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish(plt, fig, title, path)
 
 
 def solve_figures(traj: pd.DataFrame, summ: dict[str, Any], out: Path) -> None:
