@@ -140,12 +140,10 @@ def reproduce(
             summaries[(name, "fuel_table")] = summ
 
     for name in missions:
-        d = out / "dp" / name
         tr = {obj: trajs[(name, obj)] for obj in OBJECTIVES if (name, obj) in trajs}
-        figures.power_split(tr, f"Power split — {name}", d / "power_split.png")
-        figures.states(tr, f"SOC and T_gen — {name}", d / "states.png")
-        figures.cumulative(tr, f"Cumulative fuel and exergy — {name}", d / "cumulative.png")
-    figures.bars([s for (n, o), s in summaries.items() if o in OBJECTIVES], out / "dp" / "bars.png")
+        figures.comparison_figures(tr, name, out / "dp" / name)
+    figures.bars([s for (n, o), s in summaries.items() if o in OBJECTIVES],
+                 out / "dp" / "fig24_summary.png")  # fmt: skip
     if ("munson", "fuel_table") in trajs:
         figures.power_split(
             {"poly": trajs[("munson", "fuel")], "table": trajs[("munson", "fuel_table")]},
@@ -270,7 +268,7 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
         row = {"mission": m}
         for i, o in enumerate(OBJECTIVES):
             ours = summaries.get((m, o))
-            row[f"{o} ours [s]"] = f"{ours['solve_time_s']:.1f}" if ours else "failed"
+            row[f"{o} ours [s]"] = f"{ours['solve_time_s']:.1f}" if ours else "infeasible"
             if m in PAPER_TABLE3_MIN and horizon_s is None:
                 row[f"{o} paper [min]"] = PAPER_TABLE3_MIN[m][i]
         t3_rows.append(row)
@@ -291,10 +289,10 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
         *[_img(p, out, p.stem) for p in sorted((out / "maps").glob("fig*.png"))],
         "<h2>4. Dynamic Programming results (Figs. 14–24)</h2>",
         _table(pd.DataFrame(dp_rows)),
-        _img(out / "dp" / "bars.png", out, "Fig. 24 — summary over the missions"),
+        _img(out / "dp" / "fig24_summary.png", out, "Fig. 24 — summary over the missions"),
     ]
     if failures:
-        body.append("<p><b>Solves that failed</b> (the report shows the others):</p>")
+        body.append("<p><b>Problems the DP refused as infeasible</b> (the report shows the others):</p>")
         body.append(_table(pd.DataFrame(
             [{"mission": m, "objective": o, "costs": c, "error": e}
              for (m, o, c), e in failures.items()])))  # fmt: skip
@@ -305,8 +303,9 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
                     f"{tv['poly']:.0f} kW, raw tables {tv['table']:.0f} kW.</p>")  # fmt: skip
         body.append(_img(out / "dp" / "munson" / "fig14_poly_vs_table.png", out, "Fig. 14"))
     for m in missions:
-        for fig in ("power_split", "states", "cumulative"):
-            body.append(_img(out / "dp" / m / f"{fig}.png", out, f"{fig} — {m}"))
+        for path in sorted((out / "dp" / m).glob("*.png")):
+            if path.stem != "fig14_poly_vs_table":
+                body.append(_img(path, out, f"{path.stem} — {m}"))
     body += [
         "<h2>5. The paper's findings against ours (§4, §5)</h2>",
         _table(findings_table(found)) if found else "<p>No complete set of strategies.</p>",

@@ -86,6 +86,35 @@ def solve_figures(traj: pd.DataFrame, summ: dict[str, Any], out: Path) -> None:
     cumulative({name: traj}, title, out / "cumulative.png")
 
 
+# the paper's figure numbers of the three comparisons on its three missions
+PAPER_FIGURES = {
+    "munson": (15, 16, 17),
+    "munson-slope": (18, 19, 20),
+    "munson-slope-aux40": (21, 22, 23),
+}
+
+
+def comparison_figures(trajs: dict[str, pd.DataFrame], mission: str, out: Path) -> list[Path]:
+    """The power split, the states and the cumulative totals of the strategies on one
+    mission, named after the paper's figures (``fig15_power_split.png`` …) on its three
+    missions and plainly (``power_split.png`` …) on any other. Returns the paths."""
+    numbers = PAPER_FIGURES.get(mission)
+    kinds = (
+        (power_split, "power_split", "Power split"),
+        (states, "states", "SOC and T_gen"),
+        (cumulative, "cumulative", "Cumulative fuel and exergy"),
+    )
+    paths = []
+    for i, (draw, stem, title) in enumerate(kinds):
+        if numbers:
+            path, title = out / f"fig{numbers[i]}_{stem}.png", f"Fig. {numbers[i]} — {title}"
+        else:
+            path = out / f"{stem}.png"
+        draw(trajs, f"{title} — {mission}", path)
+        paths.append(path)
+    return paths
+
+
 def bars(summaries: list[dict[str, Any]], path: Path) -> None:
     """Fig. 24: fuel, destruction and heat exergy per objective and mission."""
     plt = _plt()

@@ -786,9 +786,17 @@ def forward_pass(
             if k == 0 or backtracks >= budget:
                 assert first_error is not None
                 if backtracks:
+                    text = str(first_error)
+                    hint = ""
+                    if "T_GEN_HIGH" in text and "SOC_FINAL" in text:
+                        hint = (
+                            "; no path found keeps T_gen at or below its limit and returns "
+                            "the SOC to the terminal window on this objective's operating "
+                            "line (lower the load, widen the window or raise T_gen,max)"
+                        )
                     first_error.args = (
-                        f"{first_error.args[0]} (not avoided by {backtracks} stages of "
-                        "backtracking)",
+                        f"infeasible problem: {text} (not avoided by {backtracks} stages of "
+                        f"backtracking){hint}",
                     )
                 raise first_error
             if tv is not None:

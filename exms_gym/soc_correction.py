@@ -163,7 +163,7 @@ class SocCorrection:
         out = np.empty(a.size)
         p = self.params
         _energy_between(
-            np.ascontiguousarray(a, float).ravel(), np.ascontiguousarray(b, float).ravel(),
+            np.array(a, float).ravel(), np.array(b, float).ravel(),
             p[0], p[1], self.ocv_table_v, self.cum_ocv_v, p[2], out,
         )  # fmt: skip
         return out.reshape(a.shape)

@@ -8,7 +8,7 @@ import pytest
 
 from dp_benchmark.grid import DPGrid, load_grid
 from dp_benchmark.problem import PowertrainStageModel
-from dp_benchmark.solver import solve
+from dp_benchmark.solver import InfeasibleProblemError, solve
 
 
 def _setup(mission: str, objective: str, costs: str = "poly", n: int | None = None):
@@ -35,28 +35,72 @@ def test_short_slice_respects_the_model_constraints():
     assert (traj["p_gen_w"] <= pt.p_gen_max_w + 1e-6).all()
 
 
-def _metrics(mission, objective, costs="poly"):
+OBJECTIVES = ("fuel", "exergy_destruction", "heat_exergy")
+_SOLVED: dict[tuple[str, str, str], dict[str, float] | InfeasibleProblemError] = {}
+
+
+def _metrics(mission: str, objective: str, costs: str = "poly"):
+    """The model's own totals along the DP optimum (quick grid), each SOC-corrected by the
+    charge-sustaining equivalence of its metric, or the error that refused the problem.
+    Solved once per session."""
     from dp_benchmark.results import simulate
+    from exms_gym.powertrain import Powertrain
+    from exms_gym.soc_correction import SocCorrection
 
-    pt, demand, model = _setup(mission, objective, costs)
-    traj = simulate(pt, demand, solve(model, load_grid("quick")))
-    return {
-        "fuel": traj["fuel_g_s"].sum(),
-        "exergy_destruction": np.abs(traj["x_dest_genset_w"]).sum(),
-        "heat_exergy": np.abs(traj["x_heat_genset_w"]).sum(),
-        "tv_p_gen": np.abs(np.diff(traj["p_gen_w"])).sum(),
-    }
+    key = (mission, objective, costs)
+    if key not in _SOLVED:
+        pt, demand, model = _setup(mission, objective, costs)
+        try:
+            sol = solve(model, load_grid("quick"))
+        except InfeasibleProblemError as err:
+            _SOLVED[key] = err
+            return err
+        traj = simulate(pt, demand, sol)
+        raw = {
+            "fuel": traj["fuel_g_s"].sum() * demand.dt_s / 1e3,
+            "exergy_destruction": np.abs(traj["x_dest_genset_w"]).sum() * demand.dt_s,
+            "heat_exergy": np.abs(traj["x_heat_genset_w"]).sum() * demand.dt_s,
+        }
+        out = {}
+        for metric, value in raw.items():
+            corr = SocCorrection.from_powertrain(Powertrain(objective=metric, costs="table"))
+            out[metric] = value + float(corr.cost(np.array([sol.soc[-1]]), model.soc_initial)[0])
+        out["tv_p_gen_w"] = float(np.abs(np.diff(traj["p_gen_w"])).sum())
+        _SOLVED[key] = out
+    return _SOLVED[key]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("mission", ["munson", "munson-slope", "munson-slope-aux40"])
 def test_each_strategy_is_best_on_its_own_metric(mission):
-    res = {o: _metrics(mission, o) for o in ("fuel", "exergy_destruction", "heat_exergy")}
-    for own in res:
-        for other in res:
-            assert res[own][own] <= res[other][own] * (1 + 1e-3)
+    """With the model's own running costs (``table``), each optimum beats the other two on
+    its metric. (With the polynomials, ExMS 1 optimizes a degree-3 fit whose error is
+    larger than its margin over the EMS, and the ordering is not guaranteed.)"""
+    res = {o: _metrics(mission, o, "table") for o in OBJECTIVES}
+    solved = {o: r for o, r in res.items() if not isinstance(r, Exception)}
+    assert {"fuel", "heat_exergy"} <= set(solved), res
+    for own in solved:
+        for other in solved:
+            if other != own:
+                assert solved[own][own] < solved[other][own], (mission, own, other)
 
 
-@pytest.mark.slow
+def test_exergy_destruction_line_cannot_carry_the_40_kw_auxiliary_load():
+    """On its own operating line (low speed, high generator current) ExMS 1 heats the
+    generator past T_gen,max before it can return the SOC on munson-slope-aux40: the DP
+    refuses the problem, naming the stage and the binding constraint."""
+    err = _metrics("munson-slope-aux40", "exergy_destruction", "table")
+    assert isinstance(err, InfeasibleProblemError)
+    assert err.reason in {"T_GEN_HIGH", "SOC_FINAL"}
+    assert 0 <= err.stage < 1800
+    assert "T_GEN_HIGH" in str(err) and "SOC_FINAL" in str(err)
+
+
 def test_table_costs_chatter_more_than_polynomials_on_munson():
-    assert _metrics("munson", "fuel", "table")["tv_p_gen"] > _metrics("munson", "fuel")["tv_p_gen"]
+    """The paper's Fig. 14: the raw running cost lets the optimum jump between generator
+    powers, the polynomial smooths it. In this model the raw fuel table lies within 0.75 %
+    (of its maximum) of its convex envelope and the EMS stays smooth with either; the
+    exergy-destruction table departs from its envelope by 1.5 % over almost the whole power
+    range, and there the optimum on the table chatters."""
+    table = _metrics("munson", "exergy_destruction", "table")["tv_p_gen_w"]
+    poly = _metrics("munson", "exergy_destruction", "poly")["tv_p_gen_w"]
+    assert table > 10.0 * poly

@@ -16,6 +16,10 @@ def test_every_figure_of_the_report_exists(report):
     out, text = report
     sources = re.findall(r'<img src="([^"]+)"', text)
     assert len(sources) >= 20
+    for number in range(13, 25):  # the counterparts of the paper's Figs. 13-24
+        assert any(f"/fig{number}_" in src or src.startswith(f"fig{number}_") for src in sources), (
+            number
+        )
     for src in sources:
         assert (out / src).is_file(), src
         assert (out / src).stat().st_size > 5000, src

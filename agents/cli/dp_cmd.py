@@ -176,10 +176,8 @@ def compare_cmd(
         summaries.append(summ)
         trajs[objective] = pd.read_csv(sub / "trajectory.csv")
     name = summaries[0]["mission"]
-    figures.power_split(trajs, f"Power split — {name}", base / "power_split.png")
-    figures.states(trajs, f"SOC and T_gen — {name}", base / "states.png")
-    figures.cumulative(trajs, f"Cumulative fuel and exergy — {name}", base / "cumulative.png")
-    figures.bars(summaries, base / "bars.png")
+    figures.comparison_figures(trajs, name, base)
+    figures.bars(summaries, base / "fig24_summary.png")
     mach = machine_name()
     lines = [
         f"# Table 3 — computational time ({name}, grid {grid}, costs {costs})",
