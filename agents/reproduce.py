@@ -292,7 +292,9 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
         _img(out / "dp" / "fig24_summary.png", out, "Fig. 24 — summary over the missions"),
     ]
     if failures:
-        body.append("<p><b>Problems the DP refused as infeasible</b> (the report shows the others):</p>")
+        body.append(
+            "<p><b>Problems the DP refused as infeasible</b> (the report shows the others):</p>"
+        )
         body.append(_table(pd.DataFrame(
             [{"mission": m, "objective": o, "costs": c, "error": e}
              for (m, o, c), e in failures.items()])))  # fmt: skip

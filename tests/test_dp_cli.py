@@ -42,8 +42,13 @@ def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
     args = ["dp", "compare", "--cycle", str(cyc), "--out", str(out), "--no-progress"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
-    for name in ("fig24_summary.png", "power_split.png", "states.png", "cumulative.png",
-                 "table3.md"):
+    for name in (
+        "fig24_summary.png",
+        "power_split.png",
+        "states.png",
+        "cumulative.png",
+        "table3.md",
+    ):
         assert (out / name).is_file(), name
     heat = {o: json.loads((out / o / "summary.json").read_text())["heat_exergy_mj"]
             for o in ("fuel", "exergy_destruction", "heat_exergy")}  # fmt: skip
