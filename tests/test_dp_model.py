@@ -55,7 +55,10 @@ def _metrics(mission: str, objective: str, costs: str = "poly"):
         except InfeasibleProblemError as err:
             _SOLVED[key] = err
             return err
-        traj = simulate(pt, demand, sol)
+        traj = simulate(pt, demand, sol)  # raises if the model finds a control infeasible
+        assert model.soc_final_min <= sol.soc[-1] <= model.soc_final_max
+        assert traj["t_gen_c"].max() <= pt.t_gen_max_c + 1e-9
+        assert np.isfinite(traj.select_dtypes("number").to_numpy()).all()
         raw = {
             "fuel": traj["fuel_g_s"].sum() * demand.dt_s / 1e3,
             "exergy_destruction": np.abs(traj["x_dest_genset_w"]).sum() * demand.dt_s,
