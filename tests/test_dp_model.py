@@ -98,6 +98,25 @@ def test_exergy_destruction_line_cannot_carry_the_40_kw_auxiliary_load():
     assert "T_GEN_HIGH" in str(err) and "SOC_FINAL" in str(err)
 
 
+def test_even_the_least_heating_path_of_that_line_is_infeasible():
+    """The refusal is the line's physics, not the destruction cost-to-go: minimizing the
+    generator's own losses on the same operating line, the DP still cannot keep T_gen at
+    its limit and return the SOC."""
+    from dp_benchmark.problem import TempSide
+
+    pt, demand, _ = _setup("munson-slope-aux40", "exergy_destruction", "table")
+
+    class LeastHeating(PowertrainStageModel):
+        def temp_side(self, k, t_gen_c, p_batt_w):
+            p_gen, _ = self.pt.generator_power_w(self.p_req_w[k], p_batt_w)
+            g = self.pt.genset_step(t_gen_c, p_gen, self.dt_s)
+            return TempSide(np.asarray(g.t_gen_next_c), np.asarray(g.p_loss_gen_w, float),
+                            np.asarray(g.reason))  # fmt: skip
+
+    with pytest.raises(InfeasibleProblemError, match="T_GEN_HIGH"):
+        solve(LeastHeating(pt, demand.p_req_w, demand.dt_s), load_grid("quick"))
+
+
 def test_table_costs_chatter_more_than_polynomials_on_munson():
     """The paper's Fig. 14: the raw running cost lets the optimum jump between generator
     powers, the polynomial smooths it. In this model the raw fuel table lies within 0.75 %
