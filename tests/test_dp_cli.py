@@ -55,3 +55,26 @@ def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
     assert heat["heat_exergy"] <= min(heat.values()) * (1 + 1e-3)
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0 and again.output.count("already solved") == 3
+
+
+def test_compare_reports_an_infeasible_objective_and_draws_the_others(tmp_path, monkeypatch):
+    import agents.cli.dp_cmd as dp_cmd
+    from dp_benchmark.solver import InfeasibleProblemError
+
+    solve_one = dp_cmd.run_solve
+
+    def refuse_destruction(mission, cycle, aux_kw, objective, *args, **kwargs):
+        if objective == "exergy_destruction":
+            raise InfeasibleProblemError("infeasible problem: T_GEN_HIGH", 7, "T_GEN_HIGH")
+        return solve_one(mission, cycle, aux_kw, objective, *args, **kwargs)
+
+    monkeypatch.setattr(dp_cmd, "run_solve", refuse_destruction)
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(app, ["dp", "compare", "--cycle", str(_cycle(tmp_path)),
+                                   "--out", str(out), "--no-progress"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "exergy_destruction: infeasible problem" in res.output
+    table = (out / "table3.md").read_text()
+    assert "| exergy_destruction | infeasible (T_GEN_HIGH at stage 7) |" in table
+    assert (out / "fig24_summary.png").is_file() and (out / "power_split.png").is_file()
+    assert not (out / "exergy_destruction" / "summary.json").exists()

@@ -156,12 +156,13 @@ def compare_cmd(
 
     from dp_benchmark import figures
     from dp_benchmark.results import machine_name
+    from dp_benchmark.solver import InfeasibleProblemError
 
     if mission is None and cycle is None:
         mission = "munson"
     base = Path(out)
     base.mkdir(parents=True, exist_ok=True)
-    summaries, trajs = [], {}
+    summaries, trajs, refused = [], {}, {}
     for objective in ("fuel", "exergy_destruction", "heat_exergy"):
         sub = base / objective
         key = _inputs_key(mission, cycle, aux_kw, objective, grid, costs)
@@ -170,11 +171,18 @@ def compare_cmd(
             summ = json.loads(done.read_text())
             rprint(f"{objective}: already solved, skipped")
         else:
-            summ = run_solve(mission, cycle, aux_kw, objective, grid, costs, sub, progress)
+            try:
+                summ = run_solve(mission, cycle, aux_kw, objective, grid, costs, sub, progress)
+            except InfeasibleProblemError as err:
+                refused[objective] = err
+                rprint(f"[red]{objective}: {err}[/red]")
+                continue
             summ["inputs_key"] = key
             done.write_text(json.dumps(summ, indent=2))
         summaries.append(summ)
         trajs[objective] = pd.read_csv(sub / "trajectory.csv")
+    if not summaries:
+        raise typer.Exit(2)
     name = summaries[0]["mission"]
     figures.comparison_figures(trajs, name, base)
     figures.bars(summaries, base / "fig24_summary.png")
@@ -192,5 +200,7 @@ def compare_cmd(
             f"| {s['objective']} | {s['solve_time_s']:.1f} | {s['evaluations_per_s']:.3g} | "
             f"{s['fuel_kg']:.3f} | {s['exergy_destruction_mj']:.2f} | {s['heat_exergy_mj']:.2f} |"
         )
+    for objective, err in refused.items():
+        lines.append(f"| {objective} | infeasible ({err.reason} at stage {err.stage}) | | | | |")
     (base / "table3.md").write_text("\n".join(lines) + "\n")
     rprint("\n".join(lines))
