@@ -57,6 +57,15 @@ def findings(
             d = _rel(ex1["exergy_destruction_mj"], ems["exergy_destruction_mj"])
             out.append(Finding("ExMS 1 vs EMS: exergy destruction", m, "0 to −2.5 %",
                                f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
+        ems_t = summaries.get((m, "fuel_table"))
+        ex1_t = summaries.get((m, "exergy_destruction_table"))
+        if ems_t is not None and ex1_t is not None:
+            d = _rel(ex1_t["fuel_kg"], ems_t["fuel_kg"])
+            out.append(Finding("ExMS 1 vs EMS, raw-table costs: fuel", m, "at most +0.5 %",
+                               f"{d:+.2f} %", d <= 0.5))  # fmt: skip
+            d = _rel(ex1_t["exergy_destruction_mj"], ems_t["exergy_destruction_mj"])
+            out.append(Finding("ExMS 1 vs EMS, raw-table costs: exergy destruction", m,
+                               "0 to −2.5 %", f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
         d = _rel(ex2["heat_exergy_mj"], ems["heat_exergy_mj"])
         out.append(Finding("ExMS 2 vs EMS: heat exergy", m, "at least −19 %", f"{d:+.2f} %",
                            d < 0))  # fmt: skip

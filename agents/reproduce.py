@@ -112,8 +112,10 @@ def reproduce(
     summaries: dict[tuple[str, str], dict] = {}
     trajs: dict[tuple[str, str], pd.DataFrame] = {}
     runs = [(name, obj, "poly") for name in missions for obj in OBJECTIVES]
-    if "munson" in missions:
-        runs.append(("munson", "fuel", "table"))
+    # raw-table costs: the EMS on munson for Fig. 14, and EMS against ExMS 1 without the
+    # polynomial fit on the two missions where both are feasible
+    runs += [(name, obj, "table") for name in ("munson", "munson-slope") if name in missions
+             for obj in ("fuel", "exergy_destruction")]  # fmt: skip
     for name, obj, costs in runs:
         folder = out / "dp" / name / (obj if costs == "poly" else f"{obj}_table")
         stamp = _stamp(part="dp", mission=name, objective=obj, costs=costs, grid=grid,
@@ -136,8 +138,8 @@ def reproduce(
             summaries[(name, obj)] = summ
             trajs[(name, obj)] = pd.read_csv(folder / "trajectory.csv")
         else:
-            trajs[(name, "fuel_table")] = pd.read_csv(folder / "trajectory.csv")
-            summaries[(name, "fuel_table")] = summ
+            trajs[(name, f"{obj}_table")] = pd.read_csv(folder / "trajectory.csv")
+            summaries[(name, f"{obj}_table")] = summ
 
     for name in missions:
         tr = {obj: trajs[(name, obj)] for obj in OBJECTIVES if (name, obj) in trajs}
@@ -257,11 +259,11 @@ def _index_html(out, grid, horizon_s, mission_stats, summaries, found, evaluatio
     fit_rows = [{"objective": o, "degree": f["degree"], "RMSE % (ours)": f["rmse_pct"],
                  "RMSE % (paper)": f["paper_rmse_pct"]} for o, f in fits.items()]  # fmt: skip
     dp_rows = [
-        {"mission": m, "objective": o, "fuel [kg]": s["fuel_kg"],
-         "|X_dest,genset| [MJ]": s["exergy_destruction_mj"],
+        {"mission": m, "objective": s["objective"], "costs": s["costs"],
+         "fuel [kg]": s["fuel_kg"], "|X_dest,genset| [MJ]": s["exergy_destruction_mj"],
          "|X_heat,genset| [MJ]": s["heat_exergy_mj"], "SOC final": s["soc_final"],
          "T_gen max [°C]": s["t_gen_max_c"]}
-        for (m, o), s in summaries.items() if o in OBJECTIVES
+        for (m, o), s in sorted(summaries.items(), key=lambda kv: kv[0][1] not in OBJECTIVES)
     ]  # fmt: skip
     t3_rows = []
     for m in missions:

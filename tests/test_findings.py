@@ -51,3 +51,15 @@ def test_without_exms1_the_exms2_findings_remain():
     claims = [f.claim for f in findings(s, {})]
     assert "ExMS 2 vs EMS: heat exergy" in claims
     assert not any(c.startswith("ExMS 1") for c in claims)
+
+
+def test_raw_table_results_give_their_own_exms1_findings():
+    s = _summaries()
+    s[("munson-slope", "fuel_table")] = dict(s[("munson-slope", "fuel")])
+    s[("munson-slope", "exergy_destruction_table")] = dict(
+        s[("munson-slope", "exergy_destruction")], fuel_kg=10.8, exergy_destruction_mj=290.0
+    )
+    verdict = {f.claim: f.agrees for f in findings(s, {})}
+    assert verdict["ExMS 1 vs EMS, raw-table costs: fuel"] is False  # +8 %
+    assert verdict["ExMS 1 vs EMS, raw-table costs: exergy destruction"] is True  # -3.3 %
+    assert verdict["ExMS 1 vs EMS: fuel"] is True  # the polynomial results stay as they are
