@@ -129,7 +129,7 @@ def reproduce(
                                  folder, progress)  # fmt: skip
             except InfeasibleProblemError as err:
                 failures[(name, obj, costs)] = str(err)
-                log(f"dp {name} {obj} ({costs}): FAILED: {err}")
+                log(f"dp {name} {obj} ({costs}): refused, {err}")
                 continue
             _mark(folder, stamp)
             log(f"dp {name} {obj} ({costs}): {summ['objective_value']:.4g} "
