@@ -1,5 +1,6 @@
-"""The DP on the real powertrain model: constraints on a short slice (fast); the paper's
-orderings on whole shipped missions (slow)."""
+"""The DP on the real powertrain model: constraints on a short slice; on whole shipped
+missions, each strategy best on its own metric, the infeasible ExMS 1 refused, and the
+chatter of raw-table costs (Fig. 14)."""
 
 from __future__ import annotations
 
