@@ -38,6 +38,20 @@ def _rel(a: float, b: float) -> float:
     return (a - b) / b * 100.0
 
 
+def _exms1_findings(mission: str, label: str, ems: dict | None, ex1: dict | None) -> list[Finding]:
+    """ExMS 1 against the EMS on fuel and destruction (none when either is missing)."""
+    if ems is None or ex1 is None:
+        return []
+    fuel = _rel(ex1["fuel_kg"], ems["fuel_kg"])
+    dest = _rel(ex1["exergy_destruction_mj"], ems["exergy_destruction_mj"])
+    return [
+        Finding(f"ExMS 1 vs EMS{label}: fuel", mission, "at most +0.5 %", f"{fuel:+.2f} %",
+                fuel <= 0.5),
+        Finding(f"ExMS 1 vs EMS{label}: exergy destruction", mission, "0 to −2.5 %",
+                f"{dest:+.2f} %", dest <= 1e-6),
+    ]  # fmt: skip
+
+
 def findings(
     summaries: dict[tuple[str, str], dict], trajectories: dict[tuple[str, str], pd.DataFrame]
 ) -> list[Finding]:
@@ -50,22 +64,9 @@ def findings(
         ex2 = summaries.get((m, "heat_exergy"))
         if ems is None or ex2 is None:
             continue
-        if ex1 is not None:
-            d = _rel(ex1["fuel_kg"], ems["fuel_kg"])
-            out.append(Finding("ExMS 1 vs EMS: fuel", m, "at most +0.5 %", f"{d:+.2f} %",
-                               d <= 0.5))  # fmt: skip
-            d = _rel(ex1["exergy_destruction_mj"], ems["exergy_destruction_mj"])
-            out.append(Finding("ExMS 1 vs EMS: exergy destruction", m, "0 to −2.5 %",
-                               f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
-        ems_t = summaries.get((m, "fuel_table"))
-        ex1_t = summaries.get((m, "exergy_destruction_table"))
-        if ems_t is not None and ex1_t is not None:
-            d = _rel(ex1_t["fuel_kg"], ems_t["fuel_kg"])
-            out.append(Finding("ExMS 1 vs EMS, raw-table costs: fuel", m, "at most +0.5 %",
-                               f"{d:+.2f} %", d <= 0.5))  # fmt: skip
-            d = _rel(ex1_t["exergy_destruction_mj"], ems_t["exergy_destruction_mj"])
-            out.append(Finding("ExMS 1 vs EMS, raw-table costs: exergy destruction", m,
-                               "0 to −2.5 %", f"{d:+.2f} %", d <= 1e-6))  # fmt: skip
+        out += _exms1_findings(m, "", ems, ex1)
+        out += _exms1_findings(m, ", raw-table costs", summaries.get((m, "fuel_table")),
+                               summaries.get((m, "exergy_destruction_table")))  # fmt: skip
         d = _rel(ex2["heat_exergy_mj"], ems["heat_exergy_mj"])
         out.append(Finding("ExMS 2 vs EMS: heat exergy", m, "at least −19 %", f"{d:+.2f} %",
                            d < 0))  # fmt: skip
