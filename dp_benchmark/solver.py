@@ -70,12 +70,16 @@ PARALLEL_MIN_EVALUATIONS = 30_000_000
 
 
 class InfeasibleProblemError(ValueError):
-    """The DP problem has no feasible solution; ``stage`` and ``reason`` say where and why."""
+    """The DP problem has no feasible solution; ``stage`` and ``reason`` say where and why,
+    ``binding`` every constraint that binds there (``{reason}`` unless given)."""
 
-    def __init__(self, message: str, stage: int, reason: str) -> None:
+    def __init__(
+        self, message: str, stage: int, reason: str, binding: frozenset[str] | None = None
+    ) -> None:
         super().__init__(message)
         self.stage = stage
         self.reason = reason
+        self.binding = frozenset({reason}) if binding is None else binding
 
 
 @dataclass
@@ -786,16 +790,15 @@ def forward_pass(
             if k == 0 or backtracks >= budget:
                 assert first_error is not None
                 if backtracks:
-                    text = str(first_error)
                     hint = ""
-                    if "T_GEN_HIGH" in text and "SOC_FINAL" in text:
+                    if {"T_GEN_HIGH", "SOC_FINAL"} <= first_error.binding:
                         hint = (
                             "; no path found keeps T_gen at or below its limit and returns "
                             "the SOC to the terminal window on this objective's operating "
                             "line (lower the load, widen the window or raise T_gen,max)"
                         )
                     first_error.args = (
-                        f"infeasible problem: {text} (not avoided by {backtracks} stages of "
+                        f"infeasible problem: {first_error} (not avoided by {backtracks} stages of "
                         f"backtracking){hint}",
                     )
                 raise first_error
@@ -866,4 +869,5 @@ def _dead_end_error(
         f"{soc_k:.5f}, T_gen {temp_k:.2f} °C; binding: {text}",
         k,
         top,
+        frozenset(REASON_NAMES[int(c)] for c in np.unique(reasons) if c != 0),
     )

@@ -97,6 +97,8 @@ def test_exergy_destruction_line_cannot_carry_the_40_kw_auxiliary_load():
     assert err.reason in {"T_GEN_HIGH", "SOC_FINAL"}
     assert 0 <= err.stage < 1800
     assert "T_GEN_HIGH" in str(err) and "SOC_FINAL" in str(err)
+    assert {"T_GEN_HIGH", "SOC_FINAL"} <= err.binding
+    assert "on this objective's operating line" in str(err)
 
 
 def test_even_the_least_heating_path_of_that_line_is_infeasible():
