@@ -4,6 +4,8 @@ chatter of raw-table costs (Fig. 14)."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -40,13 +42,20 @@ OBJECTIVES = ("fuel", "exergy_destruction", "heat_exergy")
 _SOLVED: dict[tuple[str, str, str], dict[str, float] | InfeasibleProblemError] = {}
 
 
+@functools.cache
+def _correction(metric: str):
+    """The charge-sustaining equivalence of ``metric`` on the model's own cost tables."""
+    from exms_gym.powertrain import Powertrain
+    from exms_gym.soc_correction import SocCorrection
+
+    return SocCorrection.from_powertrain(Powertrain(objective=metric, costs="table"))
+
+
 def _metrics(mission: str, objective: str, costs: str = "poly"):
     """The model's own totals along the DP optimum (quick grid), each SOC-corrected by the
     charge-sustaining equivalence of its metric, or the error that refused the problem.
     Solved once per session."""
     from dp_benchmark.results import simulate
-    from exms_gym.powertrain import Powertrain
-    from exms_gym.soc_correction import SocCorrection
 
     key = (mission, objective, costs)
     if key not in _SOLVED:
@@ -67,7 +76,7 @@ def _metrics(mission: str, objective: str, costs: str = "poly"):
         }
         out = {}
         for metric, value in raw.items():
-            corr = SocCorrection.from_powertrain(Powertrain(objective=metric, costs="table"))
+            corr = _correction(metric)
             out[metric] = value + float(corr.cost(np.array([sol.soc[-1]]), model.soc_initial)[0])
         out["tv_p_gen_w"] = float(np.abs(np.diff(traj["p_gen_w"])).sum())
         _SOLVED[key] = out
