@@ -117,7 +117,8 @@ def reproduce(
     runs += [(name, obj, "table") for name in ("munson", "munson-slope") if name in missions
              for obj in ("fuel", "exergy_destruction")]  # fmt: skip
     for name, obj, costs in runs:
-        folder = out / "dp" / name / (obj if costs == "poly" else f"{obj}_table")
+        key = obj if costs == "poly" else f"{obj}_table"  # also the folder's name
+        folder = out / "dp" / name / key
         stamp = _stamp(part="dp", mission=name, objective=obj, costs=costs, grid=grid,
                        horizon=horizon_s)  # fmt: skip
         if _done(folder, stamp):
@@ -134,12 +135,8 @@ def reproduce(
             _mark(folder, stamp)
             log(f"dp {name} {obj} ({costs}): {summ['objective_value']:.4g} "
                 f"{summ['objective_unit']} in {summ['solve_time_s']:.1f} s")  # fmt: skip
-        if costs == "poly":
-            summaries[(name, obj)] = summ
-            trajs[(name, obj)] = pd.read_csv(folder / "trajectory.csv")
-        else:
-            trajs[(name, f"{obj}_table")] = pd.read_csv(folder / "trajectory.csv")
-            summaries[(name, f"{obj}_table")] = summ
+        summaries[(name, key)] = summ
+        trajs[(name, key)] = pd.read_csv(folder / "trajectory.csv")
 
     for name in missions:
         tr = {obj: trajs[(name, obj)] for obj in OBJECTIVES if (name, obj) in trajs}
