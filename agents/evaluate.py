@@ -1,9 +1,9 @@
 """Evaluate online policies against the DP optimum, mission by mission and objective by objective.
 
 Every policy runs one episode of ``ExergyHEV-v0`` per mission and objective
-(:func:`agents.policies.base.simulate`); the DP reference is the DP's optimal P_batt
+(:func:`agents.policies.rollout.simulate`); the DP reference is the DP's optimal P_batt
 sequence (``dp_benchmark``, the quick grid by default) replayed in the same environment
-(``step_p_batt``), so that every number comes from one model.
+(:func:`agents.policies.rollout.replay`), so that every number comes from one model.
 
 SOC correction: a run that ends at SOC_f ≠ SOC_0 is charged (or credited) the
 electrochemical energy Q_batt ∫_{SOC_f}^{SOC_0} OCV dSOC at the genset's best running cost
@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.base import Policy, PolicyError, Trajectory, make_env, simulate
+from agents.policies.interface import Policy, PolicyError
+from agents.policies.rollout import Trajectory, make_env, replay, simulate
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -92,10 +93,11 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     from dp_benchmark.grid import load_grid
     from dp_benchmark.problem import PowertrainStageModel
     from dp_benchmark.solver import solve
+    from exms_gym.demand import load_demand
     from exms_gym.soc_correction import SocCorrection
 
     env = make_env(pt, mission)
-    p_req = env.unwrapped.core.p_req_all[: int(env.unwrapped.core.mission_steps[0])]
+    p_req = load_demand(mission, pt.cfg, None)[1]
     g = load_grid(grid)
     key = hashlib.sha256(
         json.dumps([pt.objective, pt.costs, pt.cfg.digest(), repr(g), _solver_digest()]).encode()
@@ -128,34 +130,6 @@ def _solver_digest() -> str:
     for f in sorted(Path(dp_benchmark.__file__).parent.glob("*.py")):
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
-
-
-class _PBattEnv:
-    """An environment seen through ``step_p_batt``: each step takes the next P_batt."""
-
-    def __init__(self, env, p_batt_w: np.ndarray):
-        self.env, self.unwrapped = env, env.unwrapped
-        self._seq = iter(np.asarray(p_batt_w, float))
-
-    def reset(self, seed=None):
-        return self.env.reset(seed=seed)
-
-    def step(self, action):
-        return self.unwrapped.step_p_batt(next(self._seq))
-
-
-class _Hold(Policy):
-    def act(self, inp):
-        return np.zeros(1, np.float32)
-
-
-def replay(env, p_batt_w: np.ndarray, name: str = "dp") -> Trajectory:
-    """A P_batt sequence (the DP's) run in the environment, recorded as a trajectory.
-
-    The recorded ``action`` column is meaningless (zeros): the commands are P_batt."""
-    pol = _Hold()
-    pol.name, pol.objective = name, env.unwrapped.pt.objective
-    return simulate(pol, _PBattEnv(env, p_batt_w))
 
 
 def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None) -> Policy:
@@ -228,7 +202,8 @@ def evaluate(
     figures and report.html into ``out``. Returns the results as a DataFrame."""
     import pandas as pd
 
-    from exms_gym.powertrain import OBJECTIVES, Powertrain
+    from exms_gym.objectives import OBJECTIVES
+    from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
     for o in objectives:

@@ -155,7 +155,7 @@ class DPGapCallback(_callback_base()):
     def __init__(self, pt, mission: str, dp_cost: float, eval_freq: int, best_dir: Path | None,
                  residual_span_w: float | None = None, verbose: int = 0):  # fmt: skip
         super().__init__(verbose)
-        from agents.policies.base import make_env
+        from agents.policies.rollout import make_env
         from exms_gym.soc_correction import SocCorrection
 
         self.pt, self.mission, self.dp_cost = pt, mission, float(dp_cost)
@@ -175,8 +175,8 @@ class DPGapCallback(_callback_base()):
         return True
 
     def evaluate(self) -> dict[str, float]:
-        from agents.policies.base import simulate
         from agents.policies.rl import RLPolicy
+        from agents.policies.rollout import simulate
 
         venv = self.model.get_env()
         norm = venv if hasattr(venv, "obs_rms") else None
@@ -234,7 +234,7 @@ def train(
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from exms_gym.powertrain import OBJECTIVES
+    from exms_gym.objectives import OBJECTIVES
 
     algo = algo.lower()
     cls = load_algo(algo)

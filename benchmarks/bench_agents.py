@@ -12,8 +12,8 @@ import time
 
 
 def main() -> None:
-    from agents.policies.base import make_env, simulate
     from agents.policies.ecms import ECMS, AdaptiveECMS, tune_ecms
+    from agents.policies.rollout import make_env, simulate
     from agents.policies.rule_based import PowerFollower, Thermostat
     from agents.train import train
     from exms_gym.powertrain import Powertrain

@@ -14,9 +14,9 @@ Powertrain` and a demand profile: the normal path) and :class:`TableStageModel` 
 plain arrays of an exported problem file, linear interpolation in its tables: the
 ``--problem FILE`` path, and the synthetic problems of the tests).
 
-Reason codes are those of :class:`exms_gym.powertrain.Reason` (0 feasible, 1 cell
-current, 2 battery power, 3 SOC low, 4 SOC high, 5 P_gen low, 6 P_gen high, 7 P_eng high,
-8 T_gen high).
+Both run the equations of :mod:`exms_gym.kernels` (Eqs. 1, 5, 17, 18 and the brake rule);
+they differ only in where V_oc, R0, the generator losses and the running cost come from.
+Reason codes are :class:`exms_gym.reasons.Reason`'s.
 
 Parameter | Unit | Default | Source
 --- | --- | --- | ---
@@ -32,6 +32,8 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+
+from exms_gym import kernels as K
 
 REASON_NAMES = {
     0: "OK",
@@ -247,13 +249,10 @@ def bilinear_table(
 class TableStageModel:
     """Stage model backed by the plain arrays of an exported problem (see :data:`PROBLEM_KEYS`).
 
-    Battery: zero-order equivalent circuit (Eq. 5) on the pack's OCV(SOC) and R0(SOC)
-    tables, P_batt = V_oc·I − R0·I², I = (V_oc − sqrt(V_oc² − 4·R0·P_batt)) / (2·R0),
-    SOC' = SOC − I·dt / Q_batt, pack current within [i_batt_min_a, i_batt_max_a].
-    Genset: P_gen = P_req − P_batt, brakes absorbing a regenerative surplus so that
-    P_gen stays at P_gen,min (at most −P_req); T_gen' = T_gen + dt·(h·(T0 − T_gen) +
-    P_loss,gen) / C_gen (Eq. 17); P_loss,gen and the running cost bilinear in the
-    tables over (node temperature, P_gen).
+    The equations are the kernels' (:mod:`exms_gym.kernels`): the zero-order ECM on the
+    pack's OCV(SOC) and R0(SOC) tables (linear, clamped), the pack current within
+    [i_batt_min_a, i_batt_max_a]; the brake rule and Eq. (17) for T_gen with P_loss,gen
+    and the running cost bilinear in the tables over (node temperature, P_gen).
     """
 
     def __init__(self, arrays: dict[str, Any], cost_unit: str = "objective unit") -> None:
@@ -336,40 +335,47 @@ class TableStageModel:
         soc = np.linspace(self.soc_min, self.soc_max, 401)
         ocv, r0 = self._ocv_r0(soc)
         i_lo, i_hi = self.arrays["i_batt_min_a"], self.arrays["i_batt_max_a"]
-        p = lambda i: ocv * i - r0 * i * i  # noqa: E731
-        return float(np.min(p(i_lo))), float(np.max(p(i_hi)))
+        return float(np.min(K.pack_power(ocv, r0, i_lo))), float(
+            np.max(K.pack_power(ocv, r0, i_hi))
+        )
 
     def soc_side(self, soc, p_batt_w) -> SocSide:
         soc, p = np.broadcast_arrays(np.asarray(soc, float), np.asarray(p_batt_w, float))
         ocv, r0 = self._ocv_r0(soc)
-        disc = ocv * ocv - 4.0 * r0 * p
-        reason = np.where(disc < 0.0, 2, 0).astype(np.int8)
-        i = (ocv - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * r0)
         a = self.arrays
-        eps = 1e-9
-        bad_i = (i > a["i_batt_max_a"] * (1 + eps)) | (i < a["i_batt_min_a"] * (1 + eps))
-        reason[(reason == 0) & bad_i] = 1
-        soc_next = soc - i * self.dt_s / a["q_batt_c"]
-        reason[(reason == 0) & (soc_next < self.soc_min - eps)] = 3
-        reason[(reason == 0) & (soc_next > self.soc_max + eps)] = 4
-        return SocSide(soc_next, reason)
+        out = np.empty((3, soc.size))
+        reason = np.empty(soc.size, np.int8)
+        K.battery_core_grid(
+            _flat(soc), _flat(ocv), _flat(r0), _flat(p), self.dt_s, a["q_batt_c"], 1.0,
+            a["i_batt_min_a"], a["i_batt_max_a"], self.soc_min, self.soc_max, out, reason,
+        )  # fmt: skip
+        return SocSide(out[0].reshape(soc.shape), reason.reshape(soc.shape))
 
     def generator_power_w(self, k: int, p_batt_w) -> np.ndarray:
-        p_req = self.p_req_w[k]
-        p_gen = p_req - np.asarray(p_batt_w, float)
-        brake = np.clip(self.arrays["p_gen_min_w"] - p_gen, 0.0, max(-p_req, 0.0))
-        return p_gen + brake
+        p_batt = np.asarray(p_batt_w, float)
+        p_gen = np.empty(p_batt.size)
+        brake = np.empty(p_batt.size)
+        p_req = np.full(p_batt.size, self.p_req_w[k])
+        K.generator_power_grid(p_req, _flat(p_batt), self.arrays["p_gen_min_w"], p_gen, brake)
+        return p_gen.reshape(p_batt.shape)
 
     def temp_side(self, k: int, t_gen_c, p_batt_w) -> TempSide:
         a = self.arrays
         p_gen = self.generator_power_w(k, p_batt_w)
         t, p = np.broadcast_arrays(np.asarray(t_gen_c, float), p_gen)
-        reason = np.zeros(t.shape, np.int8)
-        reason[p < a["p_gen_min_w"] - 1e-6] = 5
-        reason[(reason == 0) & (p > a["p_gen_max_w"] + 1e-6)] = 6
         pc = np.clip(p, a["p_gen_min_w"], a["p_gen_max_w"])
         loss = bilinear_table(t, pc, a["node_temp_c"], a["p_gen_table_w"], a["gen_loss_w"])
         cost = bilinear_table(t, pc, a["node_temp_c"], a["p_gen_table_w"], a["running_cost"])
-        t_next = t + self.dt_s * (a["h_gen_w_per_k"] * (self.t0_c - t) + loss) / a["c_gen_j_per_k"]
-        reason[(reason == 0) & (t_next > self.t_gen_max_c + 1e-9)] = 8
-        return TempSide(t_next, cost, reason)
+        t_next = np.empty(t.size)
+        reason = np.empty(t.size, np.int8)
+        # the exported problem has one upper limit of P_gen: it binds as P_GEN_HIGH
+        K.thermal_core_grid(
+            _flat(t), _flat(p), _flat(loss), self.dt_s, a["h_gen_w_per_k"], a["c_gen_j_per_k"],
+            self.t0_c, self.t_gen_max_c, a["p_gen_min_w"], a["p_gen_max_w"], a["p_gen_max_w"],
+            t_next, reason,
+        )  # fmt: skip
+        return TempSide(t_next.reshape(t.shape), cost, reason.reshape(t.shape))
+
+
+def _flat(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).ravel()

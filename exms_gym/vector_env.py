@@ -1,7 +1,7 @@
 """The batched ``ExergyHEV-v0``: N environments stepped by one compiled kernel.
 
 :class:`ExergyHEVVectorEnv` holds the N states in one array and advances them with the
-kernel of :mod:`exms_gym.env` (the same arithmetic as N :class:`ExergyHEVEnv`), with no
+kernel of :mod:`exms_gym.env_kernel` (the same arithmetic as N :class:`ExergyHEVEnv`), with no
 per-environment Python in :meth:`step` except to restart the environments whose episode
 ended (Gymnasium's next-step autoreset). Environment ``i`` draws its mission and initial
 SOC from its own generator, seeded ``seed + i`` like :class:`gymnasium.vector.SyncVectorEnv`
@@ -28,7 +28,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from exms_gym.env import _N_OUT, _N_STATE, _REWARD, _S_K, _S_N, ACTION_TOL, INFO_KEYS, EnvCore
+from exms_gym.actions import ACTION_TOL
+from exms_gym.env_core import EnvCore
+from exms_gym.env_kernel import INFO_KEYS, N_OUT, N_STATE, OUT_REWARD, S_K, S_N
 
 __all__ = ["ExergyHEVVectorEnv"]
 
@@ -65,10 +67,10 @@ class ExergyHEVVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         n = self.num_envs
-        self._st = np.zeros((n, _N_STATE))
+        self._st = np.zeros((n, N_STATE))
         self._cmd = np.zeros(n)
         self._skip = np.zeros(n, np.bool_)
-        self._out = np.zeros((n, _N_OUT))
+        self._out = np.zeros((n, N_OUT))
         self._obs = np.zeros((n, self.core.n_obs), np.float32)
         self._done = np.zeros(n, np.bool_)
         self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
@@ -110,17 +112,18 @@ class ExergyHEVVectorEnv(VectorEnv):
             i = int(np.argmax(bad))
             raise ValueError(f"action {a[i]} of environment {i} is outside the action space "
                              "[-1, 1] or not finite")  # fmt: skip
-        np.clip(a, -1.0, 1.0, out=self._cmd)
         restart = self._done.copy()
         if restart.any():
             for i in np.flatnonzero(restart):
                 self.core.draw_start(self._rngs[i], self._st[i])
-        self.core.step(self._st, self._cmd, False, restart, self._out, self._obs)
+        a = np.clip(a, -1.0, 1.0)
+        self._cmd[:] = self.core.action_map.p_batt(a, self.core.p_req_w(self._st))
+        self.core.step(self._st, self._cmd, restart, self._out, self._obs)
         if restart.any():
             self._out[restart] = 0.0
             self.core.observe(self._st, self._obs)
-        k = self._st[:, _S_K]
-        terminated = (k >= self._st[:, _S_N]) & ~restart
+        k = self._st[:, S_K]
+        terminated = (k >= self._st[:, S_N]) & ~restart
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, np.bool_)
         else:
@@ -131,7 +134,7 @@ class ExergyHEVVectorEnv(VectorEnv):
         valid = ~restart
         for key in INFO_KEYS:
             info["_" + key] = valid
-        return self._obs.copy(), cols[_REWARD], terminated, truncated, info
+        return self._obs.copy(), cols[OUT_REWARD], terminated, truncated, info
 
     def close_extras(self, **kwargs) -> None:
         pass

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.policies.base import PolicyInput, make_env, simulate
 from agents.policies.ecms import ECMS, AdaptiveECMS, load_aecms_params, tune_ecms
+from agents.policies.interface import PolicyInput
+from agents.policies.rollout import make_env, simulate
 
 
 def _short_cycle(folder, seconds=150):

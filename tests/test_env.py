@@ -10,7 +10,8 @@ import pytest
 
 import exms_gym
 from exms_gym.env import ExergyHEVEnv
-from exms_gym.powertrain import OBJECTIVES, Powertrain
+from exms_gym.objectives import OBJECTIVES
+from exms_gym.powertrain import Powertrain
 
 
 @pytest.fixture(scope="module")

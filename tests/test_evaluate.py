@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from agents.evaluate import RESULT_COLUMNS, dp_reference, evaluate, make_policy
-from agents.policies.base import PolicyError
+from agents.policies.interface import PolicyError
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def test_unknown_policy_is_refused(setup):
 
 
 def test_steps_without_a_feasible_command_are_counted(tmp_path):
-    from agents.policies.base import make_env, simulate
+    from agents.policies.rollout import make_env, simulate
     from agents.policies.rule_based import PowerFollower
     from exms_gym.powertrain import Powertrain
 

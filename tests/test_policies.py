@@ -5,17 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.policies.base import (
-    Policy,
-    PolicyError,
-    PolicyInput,
-    action_to_p_gen,
-    candidates,
-    make_env,
-    p_gen_to_action,
-    simulate,
-)
+from agents.policies.candidates import candidates, command_action
 from agents.policies.ecms import ECMS, AdaptiveECMS
+from agents.policies.interface import Policy, PolicyError, PolicyInput
+from agents.policies.rollout import make_env, simulate
 from agents.policies.rule_based import PowerFollower, Thermostat
 
 MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
@@ -58,13 +51,13 @@ def test_model_based_commands_are_feasible_so_the_env_does_not_clip(pt):
 def test_action_map_round_trips_and_refuses_out_of_range(pt):
     p = np.array([pt.p_gen_min_w, 0.5 * pt.p_gen_max_w, pt.p_gen_max_w])
     for x in p:
-        a = p_gen_to_action(pt, x)
+        a = command_action(pt, x)
         assert a.shape == (1,) and a.dtype == np.float32 and -1.0 <= a[0] <= 1.0
-        assert action_to_p_gen(pt, a[0]) == pytest.approx(x, abs=0.05)
+        assert pt.action_map.p_gen(a[0]) == pytest.approx(x, abs=0.05)
     with pytest.raises(PolicyError, match="outside"):
-        p_gen_to_action(pt, pt.p_gen_max_w + 10.0)
+        command_action(pt, pt.p_gen_max_w + 10.0)
     with pytest.raises(PolicyError, match="finite"):
-        p_gen_to_action(pt, float("nan"))
+        command_action(pt, float("nan"))
 
 
 def test_candidates_flag_what_the_powertrain_refuses(pt):
@@ -82,7 +75,7 @@ def test_thermostat_switches_with_hysteresis(pt):
 
     def p_gen(soc):
         a = th.act(PolicyInput(0, 0.0, soc, pt.t0_c, 20e3))
-        return float(action_to_p_gen(pt, a[0]))
+        return float(pt.action_map.p_gen(a[0]))
 
     assert p_gen(0.60) == pytest.approx(pt.p_gen_min_w, abs=1.0)  # starts off
     assert p_gen(0.54) > 50e3  # on below soc_low
@@ -97,7 +90,7 @@ def test_power_follower_raises_genset_power_when_soc_is_low(pt):
     lo = pf.act(PolicyInput(0, 0.0, 0.55, pt.t0_c, 30e3))
     hi = pf.act(PolicyInput(0, 0.0, 0.60, pt.t0_c, 30e3))
     assert lo[0] > hi[0]
-    assert action_to_p_gen(pt, hi[0]) == pytest.approx(30e3, abs=1.0)
+    assert pt.action_map.p_gen(hi[0]) == pytest.approx(30e3, abs=1.0)
 
 
 def test_bad_settings_are_refused(pt):

@@ -1,7 +1,10 @@
 import numpy as np
 import pytest
 
-from exms_gym.powertrain import OBJECTIVES, Powertrain, Reason
+from exms_gym.kernels import StepOut
+from exms_gym.objectives import OBJECTIVES
+from exms_gym.powertrain import Powertrain
+from exms_gym.reasons import Reason
 
 
 @pytest.fixture(scope="module", params=OBJECTIVES)
@@ -21,22 +24,41 @@ def grid():
     )
 
 
+STEP_FIELDS = StepOut._fields[:-1]
+
+
 def test_one_point_at_a_time_equals_the_grid(pt, grid):
     soc, t, pb, pr = grid
     res = pt.step(soc, t, pb, pr)
     for n in range(0, soc.size, 37):
         one = pt.step(soc[n], t[n], pb[n], pr[n])
         sc = pt.step_scalar(soc[n], t[n], pb[n], pr[n])
-        for k, name in enumerate(Powertrain.STEP_FIELDS):
+        for name in STEP_FIELDS:
             assert getattr(one, name) == pytest.approx(getattr(res, name)[n], rel=1e-12, abs=1e-12)
-            assert sc[k] == pytest.approx(getattr(res, name)[n], rel=1e-12, abs=1e-12)
-        assert one.reason == res.reason[n] == sc[-1]
+            assert getattr(sc, name) == pytest.approx(getattr(res, name)[n], rel=1e-12, abs=1e-12)
+        assert one.reason == res.reason[n] == sc.reason
+
+
+def test_the_dps_two_halves_equal_the_whole_step(pt, grid):
+    """The DP evaluates the battery over (SOC, P_batt) and the genset over (T_gen, P_gen)
+    separately; together they must be the step the environment takes."""
+    soc, t, pb, pr = grid
+    res = pt.step(soc, t, pb, pr)
+    bat = pt.battery_step(soc, pb)
+    p_gen, brake = pt.generator_power_w(pr, pb)
+    gen = pt.genset_step(t, p_gen)
+    np.testing.assert_array_equal(bat.soc_next, res.soc_next)
+    np.testing.assert_array_equal(p_gen, res.p_gen_w)
+    np.testing.assert_array_equal(brake, res.p_brake_w)
+    np.testing.assert_array_equal(gen.t_gen_next_c, res.t_gen_next_c)
+    np.testing.assert_array_equal(gen.cost, res.cost)
+    np.testing.assert_array_equal(np.where(bat.reason != 0, bat.reason, gen.reason), res.reason)
 
 
 def test_power_balance_eq1_and_no_nan(pt, grid):
     soc, t, pb, pr = grid
     res = pt.step(soc, t, pb, pr)
-    for name in Powertrain.STEP_FIELDS:
+    for name in STEP_FIELDS:
         assert np.isfinite(getattr(res, name)).all(), name
     np.testing.assert_allclose(res.p_gen_w + pb, pr + res.p_brake_w, rtol=0, atol=1e-6)
     assert (res.p_brake_w >= 0).all() and (res.p_brake_w <= np.maximum(-pr, 0) + 1e-9).all()

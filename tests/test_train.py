@@ -62,8 +62,8 @@ def test_rl_zoo_strings_are_parsed_safely():
 
 
 def test_train_save_load_evaluate_resume_and_determinism(setup):
-    from agents.policies.base import make_env, simulate
     from agents.policies.rl import RLPolicy
+    from agents.policies.rollout import make_env, simulate
     from exms_gym.powertrain import Powertrain
 
     a, b = setup / "a", setup / "b"

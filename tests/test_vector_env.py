@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import exms_gym
-from exms_gym.env import INFO_KEYS, ExergyHEVEnv
+from exms_gym.env import ExergyHEVEnv
+from exms_gym.env_kernel import INFO_KEYS
 from exms_gym.powertrain import Powertrain
 from exms_gym.vector_env import ExergyHEVVectorEnv
 

@@ -37,7 +37,7 @@ def evaluate(
 ) -> None:
     """Write results.csv, figures per mission and objective, and report.html."""
     from agents.evaluate import evaluate as run
-    from agents.policies.base import PolicyError
+    from agents.policies.interface import PolicyError
     from exms_gym.missions import MissionError
 
     mission_list = [str(cycle)] if cycle is not None else _split(missions)

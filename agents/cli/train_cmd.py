@@ -34,7 +34,7 @@ def train(
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
 ) -> None:
     """Train a policy; the evaluation callback logs its SOC-corrected gap to the DP."""
-    from agents.policies.base import PolicyError
+    from agents.policies.interface import PolicyError
     from agents.train import TrainError
     from agents.train import train as run
 

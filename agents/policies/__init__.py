@@ -1,25 +1,11 @@
-"""Online energy/exergy management policies sharing one interface (:mod:`.base`).
+"""Online energy/exergy management policies sharing one interface (:mod:`.interface`).
 
 Rule-based (:mod:`.rule_based`), ECMS and adaptive ECMS (:mod:`.ecms`) and learned
-policies loaded from stable-baselines3 models (:mod:`.rl`).
+policies loaded from stable-baselines3 models (:mod:`.rl`); the commands they choose
+among (:mod:`.candidates`) and one episode recorded as a trajectory (:mod:`.rollout`).
 """
 
-from agents.policies.base import (
-    Policy,
-    PolicyError,
-    PolicyInput,
-    Trajectory,
-    action_to_p_gen,
-    p_gen_to_action,
-    simulate,
-)
+from agents.policies.interface import Policy, PolicyError, PolicyInput
+from agents.policies.rollout import Trajectory, replay, simulate
 
-__all__ = [
-    "Policy",
-    "PolicyError",
-    "PolicyInput",
-    "Trajectory",
-    "action_to_p_gen",
-    "p_gen_to_action",
-    "simulate",
-]
+__all__ = ["Policy", "PolicyError", "PolicyInput", "Trajectory", "replay", "simulate"]

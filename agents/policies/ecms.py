@@ -2,7 +2,7 @@
 
 At each step, over the candidate genset commands (every ``step_w`` across
 [P_gen,min, P_gen,max], evaluated in one compiled pass over the powertrain's element
-function at the present state, :func:`~agents.policies.base.candidates`), ECMS commands
+function at the present state, :func:`~agents.policies.candidates.candidates`), ECMS commands
 the feasible one that minimizes the equivalent cost
 
     J(P_gen) = c(P_gen, T_gen) + s · u · OCV(SOC) · I_batt(P_batt),   P_batt = P_req - P_gen
@@ -45,18 +45,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.policies.base import (
-    Policy,
-    PolicyError,
-    PolicyInput,
-    Trajectory,
+from agents.policies.candidates import (
     candidates,
+    command_action,
     fallback_command,
     genset_best_point,
-    make_env,
-    p_gen_to_action,
-    simulate,
 )
+from agents.policies.interface import Policy, PolicyError, PolicyInput
+from agents.policies.rollout import Trajectory, make_env, simulate
 from exms_gym.config import CONFIG_DIR
 from exms_gym.powertrain import Powertrain
 
@@ -93,7 +89,7 @@ class ECMS(Policy):
         return float(c.p_gen_w[int(np.argmin(j))])
 
     def act(self, inp: PolicyInput) -> np.ndarray:
-        return p_gen_to_action(self.pt, self.choose(inp, self.factor(inp)))
+        return command_action(self.pt, self.choose(inp, self.factor(inp)))
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "s": self.s, "step_w": self.step_w, "unit": self.unit}

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.base import Policy, PolicyError, PolicyInput
+from agents.policies.interface import Policy, PolicyError, PolicyInput
 
 __all__ = [
     "ALGOS",
@@ -55,8 +55,8 @@ def residual_to_action(pt, p_req_w: float, residual, span_w: float) -> np.ndarra
     [P_gen,min, P_gen,max], the genset's range, before it is mapped to the action.
     """
     r = float(np.asarray(residual, dtype=float).reshape(-1)[0])
-    p = min(max(p_req_w + r * span_w, pt.p_gen_min_w), pt.p_gen_max_w)
-    a = 2.0 * (p - pt.p_gen_min_w) / (pt.p_gen_max_w - pt.p_gen_min_w) - 1.0
+    amap = pt.action_map
+    a = float(amap.action(amap.residual_p_gen(r, p_req_w, span_w)))
     return np.array([min(max(a, -1.0), 1.0)], dtype=np.float32)
 
 

@@ -1,7 +1,7 @@
 """Rule-based strategies: a SOC thermostat and a power follower.
 
 Both decide a wished genset power from the present SOC and demand, then command the
-feasible point nearest to it (:func:`~agents.policies.base.nearest_feasible`, the same
+feasible point nearest to it (:func:`~agents.policies.candidates.nearest_feasible`, the same
 powertrain constraints as the DP and the environment), so they never leave the SOC window
 nor exceed T_gen,max.
 
@@ -20,13 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.base import (
-    Policy,
-    PolicyError,
-    PolicyInput,
-    nearest_feasible,
-    p_gen_to_action,
-)
+from agents.policies.candidates import command_action, nearest_feasible
+from agents.policies.interface import Policy, PolicyError, PolicyInput
 from exms_gym.powertrain import Powertrain
 
 __all__ = ["PowerFollower", "Thermostat"]
@@ -86,7 +81,7 @@ class Thermostat(Policy):
         elif inp.soc > self.soc_high:
             self.on = False
         wish = self.p_on_w if self.on else self.pt.p_gen_min_w
-        return p_gen_to_action(self.pt, nearest_feasible(self.pt, inp, wish))
+        return command_action(self.pt, nearest_feasible(self.pt, inp, wish))
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -112,7 +107,7 @@ class PowerFollower(Policy):
     def act(self, inp: PolicyInput) -> np.ndarray:
         wish = inp.p_req_w + self.gain_w * (self.soc_target - inp.soc)
         wish = float(np.clip(wish, self.pt.p_gen_min_w, self.pt.p_gen_max_w))
-        return p_gen_to_action(self.pt, nearest_feasible(self.pt, inp, wish))
+        return command_action(self.pt, nearest_feasible(self.pt, inp, wish))
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "gain_w": self.gain_w, "soc_target": self.soc_target}

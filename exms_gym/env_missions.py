@@ -1,0 +1,81 @@
+"""The mission tables of ``ExergyHEV-v0``: demand and the mission part of the observation.
+
+Each mission's electrical demand P_req (Eq. 1) comes from
+:func:`exms_gym.demand.load_demand` (the same call the DP's reference makes), cached per
+mission, auxiliary load and vehicle config. The
+observation's mission columns are precomputed for every step k = 0..N, normalized by the
+declared bounds below and saturated at them; a mission that exceeds a bound is refused.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exms_gym.demand import load_demand
+
+__all__ = [
+    "GRADE_BOUND",
+    "P_REQ_BOUND_W",
+    "SPEED_BOUND_MPS",
+    "as_mission_list",
+    "check_bounds",
+    "load_demand",
+    "mission_observations",
+]
+
+#: declared physical bounds of the observation (SI)
+P_REQ_BOUND_W = 500.0e3
+SPEED_BOUND_MPS = 40.0
+GRADE_BOUND = 0.3
+
+
+def mission_observations(p_req, speed, grade, horizons: tuple[int, ...]) -> np.ndarray:
+    """Normalized mission part of the observation at every step k = 0..N, [N + 1, m]."""
+    n = p_req.size
+    cum = np.concatenate([[0.0], np.cumsum(p_req)])
+    k = np.arange(n + 1)
+    cols = [np.append(p_req, 0.0) / P_REQ_BOUND_W]
+    for h in horizons:
+        a = np.minimum(k + 1, n)
+        b = np.minimum(k + 1 + h, n)
+        cnt = b - a
+        mean = np.where(cnt > 0, (cum[b] - cum[a]) / np.maximum(cnt, 1), 0.0)
+        cols.append(mean / P_REQ_BOUND_W)
+    cols.append(np.append(speed, speed[-1]) / SPEED_BOUND_MPS)
+    cols.append(np.append(grade, grade[-1]) / GRADE_BOUND)
+    cols.append((n - k) / n)
+    return np.clip(np.stack(cols, axis=1), -1.0, 1.0).astype(np.float64)
+
+
+def check_bounds(name: str, p_req, speed, grade) -> None:
+    """Refuse a mission whose demand, speed or grade exceeds the observation's bounds."""
+    for label, arr, bound in (
+        ("P_req", p_req, P_REQ_BOUND_W),
+        ("speed", speed, SPEED_BOUND_MPS),
+        ("grade", grade, GRADE_BOUND),
+    ):
+        k = int(np.argmax(np.abs(arr)))
+        if abs(arr[k]) > bound:
+            raise ValueError(
+                f"mission {name!r}: {label} = {arr[k]:g} at step {k} exceeds the observation "
+                f"bound {bound:g} (SI) of ExergyHEV-v0"
+            )
+
+
+def as_mission_list(missions: Any) -> list[str | Path]:
+    """One or several missions (names or cycle paths) as a non-empty list."""
+    if isinstance(missions, str | Path):
+        return [missions]
+    if isinstance(missions, Sequence) and len(missions) > 0:
+        for m in missions:
+            if not isinstance(m, str | Path):
+                raise ValueError(f"missions must hold names or paths, got {m!r}")
+        return list(missions)
+    raise ValueError(
+        f"missions must be a mission name, a cycle file path or a non-empty list of them, "
+        f"got {missions!r}"
+    )
