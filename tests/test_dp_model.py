@@ -12,6 +12,7 @@ import pytest
 from dp_benchmark.grid import DPGrid, load_grid
 from dp_benchmark.problem import PowertrainStageModel
 from dp_benchmark.solver import InfeasibleProblemError, solve
+from exms_gym.objectives import OBJECTIVES
 
 
 def _setup(mission: str, objective: str, costs: str = "poly", n: int | None = None):
@@ -38,7 +39,6 @@ def test_short_slice_respects_the_model_constraints():
     assert (traj["p_gen_w"] <= pt.p_gen_max_w + 1e-6).all()
 
 
-OBJECTIVES = ("fuel", "exergy_destruction", "heat_exergy")
 _SOLVED: dict[tuple[str, str, str], dict[str, float] | InfeasibleProblemError] = {}
 
 
@@ -90,7 +90,10 @@ def test_each_strategy_is_best_on_its_own_metric(mission):
     larger than its margin over the EMS, and the ordering is not guaranteed.)"""
     res = {o: _metrics(mission, o, "table") for o in OBJECTIVES}
     solved = {o: r for o, r in res.items() if not isinstance(r, Exception)}
-    assert {"fuel", "heat_exergy"} <= set(solved), res
+    # only ExMS 1 with the 40 kW load is refused (see the next test); anything else
+    # refused is a regression, not a skip
+    refused = {"exergy_destruction"} if mission == "munson-slope-aux40" else set()
+    assert set(res) - set(solved) == refused, res
     for own in solved:
         for other in solved:
             if other != own:

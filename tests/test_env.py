@@ -125,18 +125,38 @@ def test_clipped_commands_are_feasible_and_reported(pts, short_csv):
             soc, t = info["soc"], info["t_gen_c"]
             if term:
                 break
-    # full genset power from SOC 0.41 fills the battery toward the SOC or current limit
+    # full genset power from SOC 0.41 charges the battery: the binding limit, worked out
+    # by the battery component itself, is the one the environment names
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([1.0], np.float32))
-    assert info["constraint"] in ("cell_current", "soc_high", "ok")
+    assert info["constraint"] == _battery_limit(pt, 0.41, info["p_batt_cmd_w"])
+
+
+def _battery_limit(pt, soc, p_batt_w):
+    """The first battery constraint that ``p_batt_w`` breaks at ``soc`` (or ``ok``), from
+    :class:`BatteryPack`'s own current and limits."""
+    i, solvable = pt.battery.current_a(soc, p_batt_w)
+    i_min, i_max = pt.battery.current_limits_a()
+    if not solvable:
+        return "battery_power"
+    if not i_min <= i <= i_max:
+        return "cell_current"
+    soc_next = soc + float(pt.battery.soc_rate_per_s(i))
+    return "soc_low" if soc_next < pt.soc_min else "soc_high" if soc_next > pt.soc_max else "ok"
 
 
 def test_generator_temperature_limit_binds(pts):
-    env = make(pts, t_gen_initial_c=pts["fuel"].t_gen_max_c - 0.01)
+    """0.01 K below T_gen,max, full genset power would heat the generator past its limit
+    well before the charge current binds: the environment holds P_gen where the losses
+    keep T_gen' at T_gen,max (Eq. 17 solved on the loss table) and says so."""
+    pt = pts["fuel"]
+    env = make(pts, t_gen_initial_c=pt.t_gen_max_c - 0.01)
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([1.0], np.float32))
-    assert info["t_gen_c"] <= pts["fuel"].t_gen_max_c + 1e-9
-    assert info["constraint"] in ("t_gen_high", "cell_current", "soc_high")
+    assert info["constraint"] == "t_gen_high"
+    assert info["t_gen_c"] == pytest.approx(pt.t_gen_max_c, abs=1e-6)
+    assert _battery_limit(pt, 0.6, info["p_batt_w"]) == "ok"
+    assert info["p_gen_w"] < info["p_gen_cmd_w"] - 1e3
 
 
 def test_return_is_minus_the_soc_corrected_cost(pts, short_csv):
@@ -219,23 +239,24 @@ def test_rgb_array_dashboard(pts):
     env.close()
 
 
-@pytest.mark.parametrize("objective", ["fuel", "heat_exergy"])
+@pytest.mark.parametrize("objective", OBJECTIVES)
 def test_replaying_the_dp_optimum_reproduces_it(pts, short_csv, objective):
-    """The DP's optimal P_batt sequence, replayed through step_p_batt, gives the DP's
-    trajectory and objective within 0.1 %."""
+    """The DP's optimal P_batt sequence, replayed through the environment, gives the DP's
+    trajectory and stage costs to round-off: the forward pass and the environment step
+    the same kernels at the same continuous states."""
     from dp_benchmark.grid import DPGrid
     from dp_benchmark.problem import PowertrainStageModel
     from dp_benchmark.solver import solve
+    from exms_gym.actions import replay_p_batt
+    from exms_gym.demand import load_demand
 
     env = make(pts, objective, missions=str(short_csv))
-    env.reset(seed=0)
-    p_req = env.core.p_req_all[: env.core.mission_steps[0]]
+    p_req = load_demand(str(short_csv), pts[objective].cfg, None)[1]
     model = PowertrainStageModel(pts[objective], p_req)
     sol = solve(model, DPGrid(d_soc=0.001, d_temp_c=2.0, d_p_batt_w=1000.0))
-    for k, p_batt in enumerate(sol.p_batt_w):
-        _, _, term, _, info = env.step_p_batt(float(p_batt))
-        assert info["constraint"] == "ok"
-        assert info["soc"] == pytest.approx(sol.soc[k + 1], rel=1e-3)
-        assert info["t_gen_c"] == pytest.approx(sol.t_gen_c[k + 1], rel=1e-3)
-    assert term
-    assert info["cum_cost"] == pytest.approx(sol.forward_cost, rel=1e-3)
+    rep = replay_p_batt(env, sol.p_batt_w, seed=0)
+    assert rep.terminated
+    assert [i["constraint"] for i in rep.infos] == ["ok"] * sol.p_batt_w.size
+    np.testing.assert_allclose([i["soc"] for i in rep.infos], sol.soc[1:], rtol=1e-12)
+    np.testing.assert_allclose([i["t_gen_c"] for i in rep.infos], sol.t_gen_c[1:], rtol=1e-12)
+    np.testing.assert_allclose([i["cost_step"] for i in rep.infos], sol.stage_cost, rtol=1e-12)

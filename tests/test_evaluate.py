@@ -30,10 +30,18 @@ def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
     assert tuple(df.columns) == RESULT_COLUMNS
     assert set(df.policy) == {"dp", "power_follower", "aecms"}
     dp = df[df.policy == "dp"].iloc[0]
-    assert dp.gap_to_dp_pct == 0.0
     assert abs(dp.soc_final - 0.6) <= 0.001 + 1e-9
     assert dp.infeasible_steps == 0 and (df.infeasible_steps >= 0).all()
-    assert np.isfinite(df.gap_to_dp_pct).all()
+    # every corrected value and gap, recomputed from the row's own totals and SOC_f with the
+    # charge-sustaining equivalence (kg for fuel)
+    from exms_gym.powertrain import Powertrain
+    from exms_gym.soc_correction import SocCorrection
+
+    corr = SocCorrection.from_powertrain(Powertrain(objective="fuel"))
+    want = df.objective_value + corr.cost(df.soc_final.to_numpy(), 0.6)
+    np.testing.assert_allclose(df.objective_value_soc_corrected, want, rtol=1e-12)
+    j_dp = dp.objective_value_soc_corrected
+    np.testing.assert_allclose(df.gap_to_dp_pct, 100 * (want - j_dp) / j_dp, rtol=1e-9, atol=1e-12)
     # objective_value is the fuel for the fuel objective, through the polynomial fit of
     # the running cost (costs="poly") where fuel_kg is the table's: close, not equal
     assert np.allclose(df.objective_value, df.fuel_kg, rtol=0.03)

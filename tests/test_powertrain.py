@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from exms_gym.components.battery import BatteryPack
 from exms_gym.kernels import StepOut
 from exms_gym.objectives import OBJECTIVES
 from exms_gym.powertrain import Powertrain
@@ -55,13 +56,33 @@ def test_the_dps_two_halves_equal_the_whole_step(pt, grid):
     np.testing.assert_array_equal(np.where(bat.reason != 0, bat.reason, gen.reason), res.reason)
 
 
-def test_power_balance_eq1_and_no_nan(pt, grid):
+def test_power_balance_eq1_and_no_nan(pt, grid, cfg):
+    """Eq. (1) closed with the battery power recomputed from the step's own current by the
+    battery component (its terminal-power formula, not the kernel's), and the brakes used
+    only where the rule allows them."""
     soc, t, pb, pr = grid
     res = pt.step(soc, t, pb, pr)
     for name in STEP_FIELDS:
         assert np.isfinite(getattr(res, name)).all(), name
-    np.testing.assert_allclose(res.p_gen_w + pb, pr + res.p_brake_w, rtol=0, atol=1e-6)
-    assert (res.p_brake_w >= 0).all() and (res.p_brake_w <= np.maximum(-pr, 0) + 1e-9).all()
+    pack = BatteryPack(cfg.battery, cfg.reference)
+    solvable = res.reason != Reason.BATTERY_POWER
+    p_batt_from_i = pack.terminal_power_w(soc, res.i_batt_a)
+    # the tabulated OCV and R0 of the kernels differ from the pack's own by the table
+    # interpolation (~1e-7 relative): 0.05 W on powers of up to 300 kW
+    np.testing.assert_allclose(
+        (res.p_gen_w + p_batt_from_i - res.p_brake_w)[solvable], pr[solvable], rtol=0, atol=0.05
+    )
+    brake = res.p_brake_w > 0
+    assert brake.any() and (pr[brake] < 0).all()  # only in regeneration
+    assert (res.p_brake_w[brake] <= -pr[brake] + 1e-9).all()  # no more than the regen
+    at_min = np.isclose(res.p_gen_w[brake], pt.p_gen_min_w, rtol=0, atol=1e-6)
+    all_regen = np.isclose(res.p_brake_w[brake], -pr[brake], rtol=1e-12, atol=0)
+    assert at_min.any() and all_regen.any() and (at_min | all_regen).all()
+    # short of P_gen,min even with all the regeneration braked: refused as P_GEN_LOW
+    short = ~at_min & (res.reason[brake] != Reason.CELL_CURRENT)
+    short &= res.reason[brake] != Reason.BATTERY_POWER
+    assert (res.reason[brake][short & (res.p_gen_w[brake] < pt.p_gen_min_w)] != Reason.OK).all()
+    np.testing.assert_array_equal(res.p_gen_w[~brake], (pr - pb)[~brake])
     ok = res.feasible
     assert ok.any() and (~ok).any()
     assert (res.soc_next[ok] >= pt.soc_min - 1e-9).all()
@@ -108,14 +129,38 @@ def test_genset_constraints_name_the_binding_one(pt):
     ]
 
 
-def test_power_limits_match_the_current_limits(pt):
+def test_power_limits_match_the_current_limits(pt, cfg):
     soc = np.linspace(0.4, 0.8, 9)
     p_min, p_max = pt.battery_power_limits_w(soc)
     assert (p_min < 0).all() and (p_max > 0).all()
-    inside = pt.battery_step(soc, 0.999 * p_max)
-    assert inside.feasible.all() or (inside.reason == Reason.SOC_LOW).any()
-    outside = pt.battery_step(soc, 1.01 * p_max)
-    assert (outside.reason == Reason.CELL_CURRENT).all()
+    q_c = cfg.battery.capacity_c
+    for p_edge, sign in ((p_max, 1.0), (p_min, -1.0)):
+        inside = pt.battery_step(soc, 0.999 * p_edge)
+        # inside the current limits a point is feasible unless the SOC window binds, and
+        # that only where the step's own current leaves the window (SOC − I·dt/Q)
+        leaves = (soc - inside.i_batt_a / q_c < pt.soc_min) | (
+            soc - inside.i_batt_a / q_c > pt.soc_max
+        )
+        want = np.where(leaves, Reason.SOC_LOW if sign > 0 else Reason.SOC_HIGH, Reason.OK)
+        np.testing.assert_array_equal(inside.reason, want)
+        assert leaves.sum() == 1  # the window's own edge, at SOC_min (SOC_max) exactly
+        outside = pt.battery_step(soc, 1.01 * p_edge)
+        assert (outside.reason == Reason.CELL_CURRENT).all()
+
+
+def test_battery_step_equals_the_battery_component(pt, cfg):
+    """The kernels' tabulated pack against :class:`BatteryPack` itself: same current and
+    next SOC up to the OCV/R0 tables' interpolation (measured 1e-7 relative on the
+    current, 1.4e-10 on SOC, against a mean step of 8e-4)."""
+    pack = BatteryPack(cfg.battery, cfg.reference)
+    rng = np.random.default_rng(0)
+    soc = rng.uniform(0.41, 0.79, 500)
+    p_min, p_max = pt.battery_power_limits_w(soc)
+    p = rng.uniform(0.95 * p_min, 0.95 * p_max)
+    ours, theirs = pt.battery_step(soc, p), pack.step(soc, p)
+    np.testing.assert_allclose(ours.i_batt_a, theirs.i_batt_a, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(ours.soc_next, theirs.soc_next, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours.i_cell_a, theirs.i_cell_a, rtol=1e-6, atol=1e-6)
 
 
 def test_generator_heats_towards_its_steady_temperature(pt, cfg):
@@ -128,7 +173,7 @@ def test_generator_heats_towards_its_steady_temperature(pt, cfg):
     assert t[0] > 40.0
 
 
-def test_exergy_terms_of_every_component_are_returned_and_signed(pt):
+def test_exergy_terms_of_every_component_are_returned_and_signed(pt, cfg):
     res = pt.step(
         np.full(3, 0.6), np.array([30.0, 60.0, 90.0]), np.full(3, 5e3), np.full(3, 80e3), terms=True
     )
@@ -147,18 +192,27 @@ def test_exergy_terms_of_every_component_are_returned_and_signed(pt):
     assert (t["x_fuel_eng_w"] > 0).all()
     for key in ("x_heat_eng_w", "x_exh_eng_w", "x_comb_eng_w", "x_dest_gen_w", "x_dest_batt_w"):
         assert (t[key] <= 0).all(), key
-    fuel_exergy = t["x_fuel_eng_w"]
-    assert fuel_exergy == pytest.approx(res.fuel_kg_s * 43e6 * 1.0616, rel=0.02)
+    # Eq. (12) by hand, with the config's fuel C_xH_y and LHV (read with the H/C ratio).
+    # The terms are the engine model's at the line's interpolated speed, the fuel rate the
+    # line's table interpolated: they differ by the interpolation, measured 5e-6 relative
+    e = cfg.engine
+    x, y = e.fuel_carbon_atoms, e.fuel_hydrogen_atoms
+    phi = 1.04224 + 0.011925 * y / x - 0.042 / x
+    assert t["x_fuel_eng_w"] == pytest.approx(res.fuel_kg_s * e.lhv_j_per_kg * phi, rel=2e-5)
 
 
 def test_costs_poly_and_table_agree_within_fit_error(cfg, maps):
+    """Between 20 and 200 kW at 40 °C the polynomial and the table differ by less than the
+    fit's own RMSE over the whole line (measured 0.82, 1.59, 0.12 % against the fits'
+    3.28, 2.66, 0.59 %); a wrong node, degree or scaling breaks it."""
     for obj in OBJECTIVES:
         a = Powertrain(cfg, obj, "poly", maps=maps)
         b = Powertrain(cfg, obj, "table", maps=maps)
         p = np.linspace(20e3, 200e3, 50)
         ca = a.genset_step(40.0, p).cost
         cb = b.genset_step(40.0, p).cost
-        assert np.sqrt(np.mean(((ca - cb) / cb) ** 2)) < 0.15
+        rms_pct = 100 * np.sqrt(np.mean(((ca - cb) / cb) ** 2))
+        assert 0.0 < rms_pct < maps.fits[obj].rmse_pct, obj
 
 
 def test_bad_arguments_are_refused(cfg, maps):

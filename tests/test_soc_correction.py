@@ -59,8 +59,11 @@ def test_bad_inputs_refused(corr):
 def test_from_powertrain(pt_fuel):
     corr = SocCorrection.from_powertrain(pt_fuel)
     assert corr.capacity_c == pt_fuel.cfg.battery.capacity_c
-    # about the genset's best brake efficiency: 1 kg of diesel per ~15-20 MJ of electricity
-    assert 1.0 / 25e6 < corr.cost_per_joule < 1.0 / 10e6
+    # 1 kg of diesel per 17.06 MJ of electricity at the genset's best point (39.7 % of the
+    # 43 MJ/kg LHV: the engine's 42-43 % peak brake efficiency times the generator's ~93 %);
+    # 0.5 % covers a rebuild of the maps, not a change of the engine or generator
+    assert 1.0 / corr.cost_per_joule == pytest.approx(17.06e6, rel=5e-3)
+    assert corr.p_gen_best_w == pytest.approx(corr.p_gen_best_w)  # finite
     assert corr.cost(0.59, 0.6) > 0.0
 
 
