@@ -39,11 +39,11 @@ import yaml
 
 from agents.policies.rl import load_algo
 from exms_gym import ENV_ID
-from exms_gym.config import CONFIG_DIR
+from exms_gym.config import config_path
 
 __all__ = ["DPGapCallback", "TrainError", "load_hyperparams", "train"]
 
-AGENT_CONFIG_DIR = CONFIG_DIR / "agents"
+AGENT_CONFIG_DIR = config_path("agents")
 
 
 class TrainError(ValueError):

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-GRID_DIR = Path(__file__).resolve().parents[1] / "configs" / "dp"
+from exms_gym.config import config_path
+
 _KEYS = (
     "d_soc",
     "d_temp_c",
@@ -162,10 +163,11 @@ def make_axes(grid: DPGrid, model: Any) -> GridAxes:
 def load_grid(name_or_path: str | Path) -> DPGrid:
     """A shipped grid by name (``quick``, ``paper``) or any YAML file with the grid keys."""
     path = Path(name_or_path)
-    if not path.suffix and (GRID_DIR / f"{name_or_path}.yaml").exists():
-        path = GRID_DIR / f"{name_or_path}.yaml"
+    shipped_file = config_path("dp", f"{name_or_path}.yaml")
+    if not path.suffix and shipped_file.exists():
+        path = shipped_file
     if not path.exists():
-        shipped = sorted(p.stem for p in GRID_DIR.glob("*.yaml"))
+        shipped = sorted(p.stem for p in config_path("dp").glob("*.yaml"))
         raise GridError(f"no grid {str(name_or_path)!r}: not a file and not one of {shipped}")
     data = yaml.safe_load(path.read_text()) or {}
     if not isinstance(data, dict):

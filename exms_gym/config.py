@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
@@ -27,15 +28,43 @@ from pydantic import (
     model_validator,
 )
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-CONFIG_DIR = REPO_ROOT / "configs"
-DEFAULT_VEHICLE = CONFIG_DIR / "vehicle" / "m_atv.yaml"
-
 Fraction = float
 
 
 class ConfigError(ValueError):
     """A configuration file that cannot be used; the message names the file and key path."""
+
+
+def shipped_path(package: str, *parts: str) -> Path:
+    """Path of a file or folder shipped inside an installed package of this project.
+
+    The packages are installed as plain files (from a wheel, or editable from a clone), so
+    the resource is a real path that ``open``, ``glob`` and ``stat`` take as they are.
+
+    >>> shipped_path("exms_gym", "data", "missions", "munson.csv").is_file()
+    True
+    """
+    root = resources.files(package)
+    if not isinstance(root, Path):
+        raise ConfigError(f"package {package} is not installed as plain files: {root}")
+    return root.joinpath(*parts)
+
+
+def config_path(*parts: str) -> Path:
+    """Path of a shipped configuration file or folder: vehicle, missions, dp grids, agents.
+
+    The files live in the source tree's ``configs/`` folder and are installed as the
+    package ``exms_gym.configs``.
+
+    >>> config_path("dp", "quick.yaml").name
+    'quick.yaml'
+    >>> sorted(p.name for p in config_path().iterdir() if p.is_dir())
+    ['agents', 'dp', 'missions', 'vehicle']
+    """
+    return shipped_path("exms_gym.configs", *parts)
+
+
+DEFAULT_VEHICLE = config_path("vehicle", "m_atv.yaml")
 
 
 class _Section(BaseModel):

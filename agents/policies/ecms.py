@@ -57,12 +57,12 @@ from agents.policies.base import (
     p_gen_to_action,
     simulate,
 )
-from exms_gym.config import CONFIG_DIR
+from exms_gym.config import config_path
 from exms_gym.powertrain import Powertrain
 
 __all__ = ["ECMS", "AdaptiveECMS", "EcmsTuning", "load_aecms_params", "tune_ecms"]
 
-AECMS_CONFIG = CONFIG_DIR / "agents" / "aecms.yaml"
+AECMS_CONFIG = config_path("agents", "aecms.yaml")
 
 
 class ECMS(Policy):

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from agents.policies.base import Policy, PolicyError, PolicyInput
+from exms_gym.config import shipped_path
 
 __all__ = [
     "ALGOS",
@@ -32,7 +33,7 @@ __all__ = [
     "shipped_policy_dir",
 ]
 
-SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data" / "policies"
+SHIPPED_DIR = shipped_path("agents", "data", "policies")
 ALGOS = ("ppo", "sac")
 
 

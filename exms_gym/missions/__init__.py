@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from exms_gym.config import CONFIG_DIR
+from exms_gym.config import config_path, shipped_path
 from exms_gym.missions.cycles import read_cycle_csv
 from exms_gym.missions.mission import Mission, MissionError, MissionInfeasibleError
 
@@ -38,8 +38,7 @@ __all__ = [
     "mission_spec",
 ]
 
-MISSION_CONFIG_DIR = CONFIG_DIR / "missions"
-DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+DATA_DIR = shipped_path("exms_gym", "data")
 
 
 class MissionSpec(BaseModel):
@@ -56,12 +55,12 @@ class MissionSpec(BaseModel):
 
 def list_missions() -> list[str]:
     """Names of the shipped missions, sorted."""
-    return sorted(p.stem for p in MISSION_CONFIG_DIR.glob("*.yaml"))
+    return sorted(p.stem for p in config_path("missions").glob("*.yaml"))
 
 
 def mission_spec(name: str) -> MissionSpec:
     """The validated definition of a shipped mission."""
-    file = MISSION_CONFIG_DIR / f"{name}.yaml"
+    file = config_path("missions", f"{name}.yaml")
     if not file.is_file():
         raise MissionError(
             f"unknown mission {name!r}: not a shipped mission ({', '.join(list_missions())}) "
@@ -91,7 +90,7 @@ def load_mission(name_or_path: str | Path, aux_power_kw: float | None = None) ->
     if aux_power_kw is not None and not (np.isfinite(aux_power_kw) and aux_power_kw >= 0.0):
         raise MissionError(f"aux_power_kw must be a finite value >= 0, got {aux_power_kw}")
     text = str(name_or_path)
-    shipped = isinstance(name_or_path, str) and (MISSION_CONFIG_DIR / f"{text}.yaml").is_file()
+    shipped = isinstance(name_or_path, str) and config_path("missions", f"{text}.yaml").is_file()
     if shipped:
         spec = mission_spec(text)
         data = read_cycle_csv(DATA_DIR / spec.data)
