@@ -4,13 +4,19 @@ T_gen, cumulative fuel, exergy destruction and heat exergy, the three-mission ba
 from __future__ import annotations
 
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-LABELS = {"fuel": "EMS (min fuel)", "exergy_destruction": "ExMS 1 (min X_dest)",
-          "heat_exergy": "ExMS 2 (min X_heat)"}  # fmt: skip
+LABELS = MappingProxyType(
+    {
+        "fuel": "EMS (min fuel)",
+        "exergy_destruction": "ExMS 1 (min X_dest)",
+        "heat_exergy": "ExMS 2 (min X_heat)",
+    }
+)
 
 
 def _plt():
@@ -87,11 +93,13 @@ def solve_figures(traj: pd.DataFrame, summ: dict[str, Any], out: Path) -> None:
 
 
 # the paper's figure numbers of the three comparisons on its three missions
-PAPER_FIGURES = {
-    "munson": (15, 16, 17),
-    "munson-slope": (18, 19, 20),
-    "munson-slope-aux40": (21, 22, 23),
-}
+PAPER_FIGURES = MappingProxyType(
+    {
+        "munson": (15, 16, 17),
+        "munson-slope": (18, 19, 20),
+        "munson-slope-aux40": (21, 22, 23),
+    }
+)
 
 
 def comparison_figures(trajs: dict[str, pd.DataFrame], mission: str, out: Path) -> list[Path]:

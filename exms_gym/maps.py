@@ -31,15 +31,11 @@ import numpy as np
 from exms_gym.components.genset import Genset
 from exms_gym.config import VehicleConfig, load_vehicle_config
 
-OBJECTIVES: tuple[str, ...] = ("fuel", "exergy_destruction", "heat_exergy")
-#: the column along a line that is each objective's running cost (SI, per second)
-COST_COLUMN = {
-    "fuel": "fuel_kg_s",
-    "exergy_destruction": "x_dest_genset_w",
-    "heat_exergy": "x_heat_genset_w",
-}
-#: unit of each objective's running cost, and its integral
-COST_UNIT = {"fuel": ("kg/s", "kg"), "exergy_destruction": ("W", "J"), "heat_exergy": ("W", "J")}
+# The objectives' home is exms_gym.objectives; the names stay importable from here.
+from exms_gym.objectives import COST_COLUMN as COST_COLUMN
+from exms_gym.objectives import COST_UNIT as COST_UNIT
+from exms_gym.objectives import OBJECTIVES as OBJECTIVES
+from exms_gym.objectives import check_objective as check_objective
 
 _MODEL_SOURCES = (
     "components/thermo.py",
@@ -48,13 +44,6 @@ _MODEL_SOURCES = (
     "components/genset.py",
     "maps.py",
 )
-
-
-def check_objective(objective: str) -> str:
-    if objective not in OBJECTIVES:
-        expected = ", ".join(OBJECTIVES)
-        raise ValueError(f"unknown objective {objective!r}; expected one of {expected}")
-    return objective
 
 
 def model_version() -> str:

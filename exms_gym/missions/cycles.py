@@ -23,8 +23,10 @@ vehicle can follow the cycle is checked later, against its motors (:mod:`exms_gy
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pandas as pd
@@ -36,10 +38,11 @@ MAX_ABS_GRADE = 0.60
 MAX_ABS_ACCEL_MPS2 = 9.81
 """Largest acceleration accepted (m/s^2): adhesion limit, mu = 1 on dry asphalt."""
 
-_SPEED_UNITS = {"speed_mps": 1.0, "speed_kmh": 1.0 / 3.6, "speed_mph": 0.44704}
-_GRADE_UNITS = {"grade": 1.0, "grade_pct": 0.01}
-_AUX_UNITS = {"aux_power_w": 1.0, "aux_power_kw": 1000.0}
-_KNOWN = {"time_s", *_SPEED_UNITS, *_GRADE_UNITS, *_AUX_UNITS}
+# accepted column names and their factor to SI
+_SPEED_UNITS = MappingProxyType({"speed_mps": 1.0, "speed_kmh": 1.0 / 3.6, "speed_mph": 0.44704})
+_GRADE_UNITS = MappingProxyType({"grade": 1.0, "grade_pct": 0.01})
+_AUX_UNITS = MappingProxyType({"aux_power_w": 1.0, "aux_power_kw": 1000.0})
+_KNOWN = frozenset({"time_s", *_SPEED_UNITS, *_GRADE_UNITS, *_AUX_UNITS})
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +56,7 @@ class CycleData:
     notes: tuple[str, ...]
 
 
-def _pick(columns: list[str], units: dict[str, float], what: str, file: str) -> str | None:
+def _pick(columns: list[str], units: Mapping[str, float], what: str, file: str) -> str | None:
     found = [c for c in columns if c in units]
     if len(found) > 1:
         raise MissionError(f"{file}: give {what} in one column only, found {found}")
