@@ -69,7 +69,9 @@ def write_problem(path: str | Path, arrays: dict[str, Any]) -> Path:
         raise ProblemError(f"cannot export non-finite arrays {bad}")
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".npz":
-        np.savez_compressed(path, **data)
+        # numpy's stubs let **data reach the keyword allow_pickle (bool); every key here is
+        # an array name of PROBLEM_KEYS
+        np.savez_compressed(path, **data)  # type: ignore[arg-type]
     elif path.suffix == ".mat":
         from scipy.io import savemat
 

@@ -179,7 +179,10 @@ def load_grid(name_or_path: str | Path) -> DPGrid:
     if missing:
         raise GridError(f"{path}: missing grid keys {missing}")
     try:
-        values = {k: (None if data.get(k) is None else float(data[k])) for k in _KEYS}
+        # Any: a step given as null stays None here and is refused by DPGrid's own check
+        values: dict[str, Any] = {
+            k: (None if data.get(k) is None else float(data[k])) for k in _KEYS
+        }
     except (TypeError, ValueError) as err:
         raise GridError(f"{path}: grid values must be numbers ({err})") from None
     return DPGrid(**values, name=path.stem)

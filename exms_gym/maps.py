@@ -113,7 +113,9 @@ class GensetMaps:
             )
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + f".tmp{os.getpid()}.npz")
-        np.savez(tmp, **arrays)
+        # numpy's stubs let **arrays reach the keyword allow_pickle (bool); every key here is
+        # an array name ("line::...", "fit::...", ...)
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]
         tmp.replace(path)
 
     @classmethod
