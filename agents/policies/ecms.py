@@ -53,12 +53,12 @@ from agents.policies.candidates import (
 )
 from agents.policies.interface import Policy, PolicyError, PolicyInput
 from agents.policies.rollout import Trajectory, make_env, simulate
-from exms_gym.config import CONFIG_DIR
+from exms_gym.config import config_path
 from exms_gym.powertrain import Powertrain
 
 __all__ = ["ECMS", "AdaptiveECMS", "EcmsTuning", "load_aecms_params", "tune_ecms"]
 
-AECMS_CONFIG = CONFIG_DIR / "agents" / "aecms.yaml"
+AECMS_CONFIG = config_path("agents", "aecms.yaml")
 
 
 class ECMS(Policy):
