@@ -232,7 +232,7 @@ def evaluate(
             runs = []
             if dp is not None:
                 dp.trajectory.mission = name
-                rows.append(result_row(dp.trajectory, dp_j, dp_j))
+                rows.append(result_row(dp.trajectory, dp.soc_corrected, dp_j))
                 runs.append(dp.trajectory)
             for pname in policies:
                 if pname == "dp":

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.policies.rl import load_algo
 from exms_gym import ENV_ID
@@ -58,7 +59,7 @@ def _literal(text: str, what: str) -> Any:
     except SyntaxError as err:
         raise TrainError(f"{what}: cannot parse {text!r}: {err}") from None
 
-    def ev(n: ast.AST) -> Any:
+    def ev(n: ast.AST | None) -> Any:
         if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "dict":
             if n.args:
                 raise TrainError(f"{what}: dict() takes keywords only in {text!r}")
@@ -141,13 +142,7 @@ def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs:
 
 
 # --- the evaluation callback -----------------------------------------------------------
-def _callback_base():
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class DPGapCallback(_callback_base()):
+class DPGapCallback(BaseCallback):
     """Every ``eval_freq`` steps, run the deterministic policy on the evaluation mission
     and log its SOC-corrected cost and its gap to the DP optimum (``eval/gap_to_dp_pct``);
     keep the best model in ``best_dir``."""
@@ -179,7 +174,7 @@ class DPGapCallback(_callback_base()):
         from agents.policies.rollout import simulate
 
         venv = self.model.get_env()
-        norm = venv if hasattr(venv, "obs_rms") else None
+        norm: Any = venv if hasattr(venv, "obs_rms") else None  # a VecNormalize
         pol = RLPolicy.from_model(self.model, norm, objective=self.pt.objective,
                                   residual_span_w=self.residual_span_w, pt=self.pt)  # fmt: skip
         tr = simulate(pol, self.env)
@@ -274,7 +269,7 @@ def train(
         model = cls(hp["policy"], venv, seed=seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if tensorboard else None, **kwargs)  # fmt: skip
 
-    callbacks = []
+    callbacks: list[BaseCallback] = []
     ckpt = checkpoint_freq if checkpoint_freq is not None else max(total // 4, 1)
     if ckpt > 0:
         callbacks.append(CheckpointCallback(

@@ -255,6 +255,15 @@ class TableStageModel:
     and the running cost bilinear in the tables over (node temperature, P_gen).
     """
 
+    soc_min: float
+    soc_max: float
+    soc_initial: float
+    soc_final_min: float
+    soc_final_max: float
+    t0_c: float
+    t_gen_initial_c: float
+    t_gen_max_c: float
+
     def __init__(self, arrays: dict[str, Any], cost_unit: str = "objective unit") -> None:
         missing = [k for k in PROBLEM_KEYS if k not in arrays and k != "optimal_cost"]
         if missing:
@@ -263,15 +272,15 @@ class TableStageModel:
         for k in PROBLEM_KEYS:
             if k not in arrays:
                 continue
-            v = np.asarray(arrays[k], dtype=np.float64)
+            arr = np.asarray(arrays[k], dtype=np.float64)
             if k in _SCALARS:
-                if v.size != 1:
-                    raise ProblemError(f"problem array {k} must be a scalar, got shape {v.shape}")
-                v = float(v.reshape(-1)[0])
+                if arr.size != 1:
+                    raise ProblemError(f"problem array {k} must be a scalar, got shape {arr.shape}")
+                v: Any = float(arr.reshape(-1)[0])
                 if not np.isfinite(v):
                     raise ProblemError(f"problem scalar {k} is not finite")
             else:
-                v = np.squeeze(v) if k not in ("gen_loss_w", "running_cost") else v
+                v = np.squeeze(arr) if k not in ("gen_loss_w", "running_cost") else arr
                 if not np.isfinite(v).all():
                     raise ProblemError(f"problem array {k} holds non-finite values")
             a[k] = v

@@ -205,7 +205,8 @@ class Powertrain:
         out = np.empty((3, soc.size))
         reason = np.empty(soc.size, np.int8)
         K.battery_grid(_flat(soc), _flat(p), float(dt_s), self._kernel_params.battery, out, reason)
-        return BatteryStep(*(o.reshape(shape) for o in out), reason.reshape(shape))
+        soc_next, i_batt, i_cell = (o.reshape(shape) for o in out)
+        return BatteryStep(soc_next, i_batt, i_cell, reason.reshape(shape))
 
     # -- genset side -----------------------------------------------------------------------
     def generator_power_w(self, p_req_w, p_batt_w) -> tuple[np.ndarray, np.ndarray]:
@@ -224,7 +225,8 @@ class Powertrain:
         out = np.empty((8, t.size))
         reason = np.empty(t.size, np.int8)
         K.genset_grid(_flat(t), _flat(p), float(dt_s), self._kernel_params.genset, out, reason)
-        return GensetStep(*(o.reshape(shape) for o in out), reason.reshape(shape))
+        cols = dict(zip(K.GensetOut._fields[:8], (o.reshape(shape) for o in out), strict=True))
+        return GensetStep(**cols, reason=reason.reshape(shape))
 
     # -- both ------------------------------------------------------------------------------
     def step(

@@ -8,6 +8,8 @@ a window for ``human``).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from exms_gym.maps import COST_UNIT
@@ -34,7 +36,7 @@ class Dashboard:
         n = int(env.core.mission_steps.max())
         self._hist = np.full((len(_FIELDS), n), np.nan)
         self._n = 0
-        self._fig = None
+        self._fig: Any = None
 
     def reset(self) -> None:
         self._hist[:] = np.nan

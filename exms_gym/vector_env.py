@@ -109,8 +109,8 @@ class ExergyHEVVectorEnv(VectorEnv):
                              f"{np.shape(actions)}")  # fmt: skip
         bad = ~np.isfinite(a) | (np.abs(a) > 1.0 + ACTION_TOL)
         if bad.any():
-            i = int(np.argmax(bad))
-            raise ValueError(f"action {a[i]} of environment {i} is outside the action space "
+            first = int(np.argmax(bad))
+            raise ValueError(f"action {a[first]} of environment {first} is outside the action space "
                              "[-1, 1] or not finite")  # fmt: skip
         restart = self._done.copy()
         if restart.any():

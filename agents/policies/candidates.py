@@ -71,8 +71,7 @@ def candidates(pt: Powertrain, inp: PolicyInput, step_w: float = 1000.0) -> Cand
     grid = _base_grid(lo, hi, step_w)
     p_bmin, p_bmax = pt.battery_power_limits_w(inp.soc)
     # 1 W inside the current limits, so that the float32 action still lands inside them
-    edges = [inp.p_req_w - float(p_bmax) + 1.0, inp.p_req_w - float(p_bmin) - 1.0]
-    edges = np.clip(edges, lo, hi)
+    edges = np.clip([inp.p_req_w - float(p_bmax) + 1.0, inp.p_req_w - float(p_bmin) - 1.0], lo, hi)
     grid = np.unique(np.concatenate([grid, edges]))
     n = grid.size
     p_req = np.full(n, float(inp.p_req_w))

@@ -18,6 +18,7 @@ import pickle
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from agents.policies.interface import Policy, PolicyError, PolicyInput
@@ -61,13 +62,7 @@ def residual_to_action(pt, p_req_w: float, residual, span_w: float) -> np.ndarra
     return np.array([min(max(a, -1.0), 1.0)], dtype=np.float32)
 
 
-def _action_wrapper_base():
-    import gymnasium as gym
-
-    return gym.ActionWrapper
-
-
-class ResidualAction(_action_wrapper_base()):
+class ResidualAction(gym.ActionWrapper):
     """Training wrapper: the agent's action is the residual r of :func:`residual_to_action`."""
 
     def __init__(self, env, span_w: float):
@@ -77,7 +72,7 @@ class ResidualAction(_action_wrapper_base()):
         self.span_w = float(span_w)
 
     def action(self, action):
-        u = self.env.unwrapped
+        u: Any = self.env.unwrapped  # an ExergyHEVEnv
         return residual_to_action(u.pt, u.p_req_w, action, self.span_w)
 
 
@@ -116,7 +111,7 @@ class RLPolicy(Policy):
             with norm_file.open("rb") as f:
                 self.obs_norm = pickle.load(f)  # our own VecNormalize statistics
         self.deterministic = bool(deterministic)
-        self.path = model_file
+        self.path: Path | None = model_file
         self.residual_span_w = self.meta.get("residual_span_w")
         self.pt = None
 
