@@ -85,8 +85,8 @@ def reproduce(
     from agents.cli.dp_cmd import run_solve
     from agents.maps_report import write_maps
     from dp_benchmark import figures
+    from dp_benchmark.diagnostics import InfeasibleProblemError
     from dp_benchmark.results import machine_name
-    from dp_benchmark.solver import InfeasibleProblemError
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

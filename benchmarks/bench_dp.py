@@ -27,8 +27,9 @@ def _model(mission: str, objective: str):
 def bench_stage(model, numpy_rows: int = 200) -> dict[str, float]:
     """Evaluations per second of one paper-grid stage, numba kernel vs plain numpy."""
     from dp_benchmark import kernels as K
+    from dp_benchmark.backward import ROW_BLOCK
     from dp_benchmark.grid import load_grid, make_axes
-    from dp_benchmark.solver import ROW_BLOCK, soc_tables, temp_tables
+    from dp_benchmark.tables import soc_tables, temp_tables
 
     axes = make_axes(load_grid("paper"), model)
     st = soc_tables(model, axes)

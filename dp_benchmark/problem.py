@@ -33,19 +33,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-REASON_NAMES = {
-    0: "OK",
-    1: "CELL_CURRENT",
-    2: "BATTERY_POWER",
-    3: "SOC_LOW",
-    4: "SOC_HIGH",
-    5: "P_GEN_LOW",
-    6: "P_GEN_HIGH",
-    7: "P_ENG_HIGH",
-    8: "T_GEN_HIGH",
-    9: "SOC_FINAL",  # terminal window (solver only)
-}
-
 
 class ProblemError(ValueError):
     """A DP problem that cannot be set up (bad arrays, inconsistent bounds)."""

@@ -59,7 +59,7 @@ def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
 
 def test_compare_reports_an_infeasible_objective_and_draws_the_others(tmp_path, monkeypatch):
     import agents.cli.dp_cmd as dp_cmd
-    from dp_benchmark.solver import InfeasibleProblemError
+    from dp_benchmark.diagnostics import InfeasibleProblemError
 
     solve_one = dp_cmd.run_solve
 

@@ -9,9 +9,10 @@ import functools
 import numpy as np
 import pytest
 
+from dp_benchmark.diagnostics import InfeasibleProblemError
 from dp_benchmark.grid import DPGrid, load_grid
 from dp_benchmark.problem import PowertrainStageModel
-from dp_benchmark.solver import InfeasibleProblemError, solve
+from dp_benchmark.solver import solve
 
 
 def _setup(mission: str, objective: str, costs: str = "poly", n: int | None = None):

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dp_benchmark.diagnostics import InfeasibleProblemError
 from dp_benchmark.grid import DPGrid
 from dp_benchmark.problem import TableStageModel
-from dp_benchmark.solver import InfeasibleProblemError, solve
+from dp_benchmark.solver import solve
 from dp_benchmark.synthetic import synthetic_arrays
 
 

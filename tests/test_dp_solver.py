@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
+from dp_benchmark.diagnostics import InfeasibleProblemError
 from dp_benchmark.grid import DPGrid, GridAxes
 from dp_benchmark.kernels import (
     BIG,
@@ -16,8 +17,9 @@ from dp_benchmark.kernels import (
     stencil_coefficients,
 )
 from dp_benchmark.problem import SocSide, TableStageModel, TempSide
-from dp_benchmark.solver import InfeasibleProblemError, soc_tables, solve, temp_tables
+from dp_benchmark.solver import solve
 from dp_benchmark.synthetic import synthetic_arrays
+from dp_benchmark.tables import soc_tables, temp_tables
 
 
 class OnGridModel:

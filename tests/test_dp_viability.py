@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dp_benchmark.diagnostics import InfeasibleProblemError
+from dp_benchmark.forward import forward_pass
+from dp_benchmark.forward import viable_next as _viable_next
 from dp_benchmark.grid import DPGrid
 from dp_benchmark.problem import TableStageModel
-from dp_benchmark.solver import InfeasibleProblemError, _viable_next, forward_pass, solve
+from dp_benchmark.solver import solve
 from dp_benchmark.synthetic import synthetic_arrays
 
 

@@ -64,7 +64,7 @@ def solve_cmd(
     """Solve one optimal-control problem by DP and write its results."""
     from rich import print as rprint
 
-    from dp_benchmark.solver import InfeasibleProblemError
+    from dp_benchmark.diagnostics import InfeasibleProblemError
 
     try:
         if problem is not None:
@@ -155,8 +155,8 @@ def compare_cmd(
     from rich import print as rprint
 
     from dp_benchmark import figures
+    from dp_benchmark.diagnostics import InfeasibleProblemError
     from dp_benchmark.results import machine_name
-    from dp_benchmark.solver import InfeasibleProblemError
 
     if mission is None and cycle is None:
         mission = "munson"

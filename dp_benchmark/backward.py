@@ -1,0 +1,267 @@
+"""The backward pass (Bellman) over (SOC, T_gen) with control P_batt.
+
+J_N is zero on the terminal window of SOC and rises linearly outside it
+(:func:`terminal_cost`); J_k(x) = min_u c_k(x, u)·dt + J_{k+1}(f_k(x, u)), J_{k+1}
+interpolated bilinearly on the grid (:mod:`dp_benchmark.kernels`), over the box of
+:func:`dp_benchmark.reachability.reachable_box` only. Past the solved box the cost-to-go
+carries linear penalties: rows that cannot reach the terminal window the terminal
+slope's extension of the nearest solved row, cells past a row's feasible T_gen range the
+T_gen penalty's. The cost-to-go of every stage is kept in float32 and the policy as
+uint16 control indices; the T side of the next stage is tabulated on another thread while
+the kernel runs. Alongside, every stage keeps the viable T_gen bound per SOC row for the
+forward pass (:func:`dp_benchmark.kernels.viable_temp_kernel`).
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from dp_benchmark.diagnostics import empty_box_error
+from dp_benchmark.grid import GridAxes
+from dp_benchmark.kernels import (
+    BIG,
+    INFEASIBLE,
+    pad_cost_to_go,
+    padded_width,
+    stage_kernel,
+    stage_kernel_stencil,
+    stage_numpy,
+    stencil_coefficients,
+    viable_temp_kernel,
+)
+from dp_benchmark.problem import StageModel
+from dp_benchmark.tables import SocTables, TempTables, temp_tables
+
+__all__ = [
+    "PARALLEL_MIN_EVALUATIONS",
+    "ROW_BLOCK",
+    "BackwardPass",
+    "backward_pass",
+    "terminal_cost",
+    "terminal_slope",
+]
+
+ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
+# Below this many evaluations per stage the kernel runs on one thread (a thread team's
+# start-up and barrier cost more than they save, worst on a busy machine); the next
+# stage's tables are built on another thread meanwhile.
+PARALLEL_MIN_EVALUATIONS = 30_000_000
+
+
+@dataclass
+class BackwardPass:
+    """What the backward pass hands to the forward pass and to the solution."""
+
+    cost_to_go: np.ndarray  # float32 [n_stages + 1, n_soc + 2, n_temp] (2 padding rows)
+    policy: np.ndarray | None  # uint16 [n_stages, n_soc, n_temp]
+    t_viable_c: np.ndarray  # float64 [n_stages + 1, n_soc + 1], −inf padding row last
+    evaluations: int
+    time_s: float
+    temp_side_s: float  # of which tabulating the T side (on its own thread)
+
+
+def terminal_slope(cost_bound: float, tol: float, factor: float = 10.0) -> float:
+    """Slope of a penalty: overshooting by ``tol`` costs ``factor`` times ``cost_bound``."""
+    return factor * max(cost_bound, 1e-12) / tol
+
+
+def terminal_cost(soc: np.ndarray, model: StageModel, slope: float) -> np.ndarray:
+    """J_N: zero on the terminal window, rising linearly (``slope`` per unit SOC) outside it.
+
+    A linear penalty rather than a big-M: bilinear interpolation reproduces it exactly
+    between grid points, so the terminal constraint does not shrink the feasible set by a
+    grid cell per stage (which a big-M with conservative interpolation would, when one
+    step moves SOC by less than one cell). The forward pass enforces the window exactly.
+    """
+    dist = np.maximum(model.soc_final_min - soc, 0.0) + np.maximum(soc - model.soc_final_max, 0.0)
+    return (slope * dist).astype(np.float32)
+
+
+def backward_pass(
+    model: StageModel,
+    axes: GridAxes,
+    st: SocTables,
+    box: np.ndarray,
+    slope: float,
+    slope_t: float,
+    *,
+    progress: bool = False,
+    store_policy: bool = True,
+    kernel: str = "numba",
+    tie_rtol: float = 4e-7,
+) -> BackwardPass:
+    """Solve J_k for every stage, from the last back to the first.
+
+    Args:
+        model: the stage model.
+        axes: the grid.
+        st: the SOC side on the grid (:func:`dp_benchmark.tables.soc_tables`).
+        box: the reachable box per stage (:func:`dp_benchmark.reachability.reachable_box`).
+        slope: the terminal penalty's slope per unit SOC (J_N and the unsolved rows).
+        slope_t: the T_gen penalty's slope per kelvin past a row's feasible range.
+        progress: show a progress bar with stages per second and the time left.
+        store_policy: keep the uint16 policy of every stage.
+        kernel: ``"numba"`` (fused parallel stencil kernel) or ``"numpy"``.
+        tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
+            control index.
+
+    Raises:
+        InfeasibleProblemError: at the first stage (from the end) whose whole box is
+            infeasible.
+    """
+    n, dt = model.n_stages, model.dt_s
+    n_s, n_t, _ = axes.shape
+    cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, np.float32)
+    policy = np.zeros((n, n_s, n_t), np.uint16) if store_policy else None
+    scratch_pol = None if store_policy else np.zeros((n_s, n_t), np.uint16)
+    cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope)[:, None]
+    stage_fn = stage_kernel if kernel == "numba" else stage_numpy
+    n_tp = padded_width(n_t)
+    jp = np.zeros((n_s + 2, n_tp), np.float32)  # padded copy of J_{k+1} for the stencil kernel
+    evaluations = 0
+    t0 = time.perf_counter()
+    t_side_s = 0.0
+    per_stage = int(np.maximum(st.u_hi - st.u_lo, 0).sum()) * n_t
+    threads = 1 if per_stage < PARALLEL_MIN_EVALUATIONS else numba.get_num_threads()
+
+    def tables(k: int) -> tuple[TempTables, np.ndarray | None, float]:
+        ts = time.perf_counter()
+        tt = temp_tables(model, axes, k, dt)
+        coef = (
+            stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp) if kernel == "numba" else None
+        )
+        return tt, coef, time.perf_counter() - ts
+
+    scale_next = _abs_max_finite(cost_to_go[n])
+    t_viable = np.full((n + 1, n_s + 1), -np.inf)
+    t_viable[n, :n_s] = model.t_gen_max_c
+    pool = ThreadPoolExecutor(max_workers=1)
+    with _progress(progress, n) as bar, pool, _numba_threads(threads):
+        task = bar.add_task("backward", total=n, rate="-")
+        ahead = pool.submit(tables, n - 1)
+        for k in range(n - 1, -1, -1):
+            tt, coef, t_tab = ahead.result()
+            t_side_s += t_tab
+            if k > 0:
+                ahead = pool.submit(tables, k - 1)  # built while this stage's kernel runs
+            i0, i1, j0, j1, f0, f1 = (int(v) for v in box[k])
+            j_next = cost_to_go[k + 1]
+            scale = scale_next
+            scale += float(np.max(np.abs(tt.t_cost[tt.t_cost < INFEASIBLE]), initial=0.0))
+            tie_tol = np.float32(tie_rtol * scale)
+            sk = st
+            u_lo = np.maximum(sk.u_lo, tt.u_first).astype(np.int32)
+            u_hi = np.minimum(sk.u_hi, tt.u_last).astype(np.int32)
+            u_hi = np.maximum(u_hi, u_lo)
+            pol = policy[k] if policy is not None else scratch_pol
+            # the viable T_gen bound of this stage, for the forward pass
+            viable_temp_kernel(
+                t_viable[k + 1], sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_next_c, axes.temp_c,
+                model.t_gen_max_c, 0, n_s, t_viable[k],
+            )  # fmt: skip
+            if coef is not None:
+                pad_cost_to_go(j_next, jp)
+                ev = stage_kernel_stencil(
+                    j_next, sk.s_idx, sk.s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
+                    ROW_BLOCK, cost_to_go[k], pol, jp,
+                )  # fmt: skip
+            else:
+                ev = stage_fn(
+                    j_next, sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_idx, tt.t_w, tt.t_cost,
+                    i0, i1, j0, j1, tie_tol, cost_to_go[k], pol,
+                )  # fmt: skip
+            evaluations += int(ev)
+            if not (cost_to_go[k, i0:i1, j0:j1] < INFEASIBLE).any():
+                raise empty_box_error(model, axes, st, tt, cost_to_go, box, k)
+            _extend_rows(cost_to_go[k], axes.soc, i0, i1, j0, j1, f0, f1, slope)
+            # the tie tolerance scales with the solved cost-to-go, not with the T penalty
+            scale_next = _abs_max_finite(cost_to_go[k])
+            _extend_temp(cost_to_go[k], axes.temp_c, min(f0, i0), max(f1, i1), slope_t)
+            done = n - k
+            el = time.perf_counter() - t0
+            bar.update(task, advance=1, rate=f"{done / max(el, 1e-9):.1f}")
+    backward_s = time.perf_counter() - t0
+    return BackwardPass(cost_to_go, policy, t_viable, evaluations, backward_s, t_side_s)
+
+
+def _progress(enabled: bool, total: int):
+    """The backward pass's progress bar (a no-op unless ``enabled``)."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn("[bold]DP backward"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]} stages/s"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        disable=not enabled,
+        transient=False,
+    )
+
+
+@contextmanager
+def _numba_threads(n: int):
+    """Run the numba parallel regions of this thread on ``n`` threads, then restore."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
+
+
+def _abs_max_finite(j: np.ndarray) -> float:
+    """The largest magnitude among the feasible cells of ``j`` (0 if there are none)."""
+    finite = j[j < INFEASIBLE]
+    return float(np.max(np.abs(finite))) if finite.size else 0.0
+
+
+def _extend_temp(j, temp, i0, i1, slope) -> None:
+    """Fill the big-M cells of rows [i0, i1) above (below) their feasible T range with the
+    linear extension of the highest (lowest) feasible cell, ``slope`` per kelvin, clamped
+    at big-M: the T_gen constraint as a penalty on the distance past its boundary."""
+    blk = j[i0:i1]
+    ok = blk < INFEASIBLE
+    has = ok.any(axis=1)
+    if ok.all() or not has.any():
+        return
+    n_t = blk.shape[1]
+    r = np.flatnonzero(has & ~ok.all(axis=1))
+    sub = blk[r]
+    first = ok[r].argmax(axis=1)
+    last = n_t - 1 - ok[r, ::-1].argmax(axis=1)
+    t_first = temp[first][:, None]
+    t_last = temp[last][:, None]
+    j_first = sub[np.arange(r.size), first][:, None].astype(np.float64)
+    j_last = sub[np.arange(r.size), last][:, None].astype(np.float64)
+    hi = np.minimum(j_last + slope * (temp[None, :] - t_last), BIG)
+    lo = np.minimum(j_first + slope * (t_first - temp[None, :]), BIG)
+    sub = np.where(temp[None, :] > t_last, hi, np.where(temp[None, :] < t_first, lo, sub))
+    blk[r] = sub.astype(np.float32)
+
+
+def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:
+    """Fill reachable rows that cannot reach the terminal window with the linear extension
+    of the nearest solved row (the terminal penalty's slope), clamped at big-M."""
+    cols = slice(j0, j1)
+    if f0 < i0:
+        d = (soc[i0] - soc[f0:i0])[:, None]
+        j[f0:i0, cols] = np.minimum(j[i0, cols][None, :] + slope * d, BIG)
+    if f1 > i1:
+        d = (soc[i1:f1] - soc[i1 - 1])[:, None]
+        j[i1:f1, cols] = np.minimum(j[i1 - 1, cols][None, :] + slope * d, BIG)
