@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dp_benchmark.diagnostics import InfeasibleProblemError
+from dp_benchmark.forward import forward_pass, viable_next
 from dp_benchmark.grid import DPGrid
 from dp_benchmark.problem import TableStageModel
-from dp_benchmark.solver import InfeasibleProblemError, _viable_next, forward_pass, solve
+from dp_benchmark.solver import solve
 from dp_benchmark.synthetic import synthetic_arrays
 
 
@@ -57,7 +59,7 @@ def test_viable_bound_is_the_one_step_viability_law(solved):
                 s = m.soc_side(np.full(u.size, soc_ax[i]), u)
                 g = m.temp_side(k, np.full(u.size, t), u)
                 ok = (s.reason == 0) & (g.reason == 0)
-                margin = _viable_next(tv[k + 1], soc_ax, s.soc_next, g.t_next_c)
+                margin = viable_next(tv[k + 1], soc_ax, s.soc_next, g.t_next_c)
                 best.append(np.max(np.where(ok, margin, -np.inf)))
             assert best[0] >= -1e-3 and best[1] < 0.0, (k, i, b, best)
             checked += 1
