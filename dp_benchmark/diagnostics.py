@@ -152,7 +152,7 @@ def empty_box_error(
         f"(SOC [{axes.soc[i0]:.4f}, {axes.soc[i1 - 1]:.4f}], T_gen [{axes.temp_c[j0]:.1f}, "
         f"{axes.temp_c[j1 - 1]:.1f}] °C) can reach the end feasibly; binding: " + "; ".join(parts),
         k,
-        top,
+        top if top is not None else Reason.SOC_FINAL.name,
     )
 
 

@@ -127,7 +127,9 @@ def forward_pass(
                 np.asarray(t_side.cost, np.float64) * dt,
                 ~np.isfinite(v),  # tried (or infeasible)
             )
-        v, s_next, t_next, c_k, tried = stages[k]
+        entry = stages[k]
+        assert entry is not None  # filled above
+        v, s_next, t_next, c_k, tried = entry
         free = ~tried
         if not free.any():
             # a dead end: undo the previous stage and steer it below this state

@@ -135,8 +135,8 @@ def reachable_box(
                     k,
                     Reason.SOC_FINAL.name,
                 )
-            rows = np.flatnonzero(reach)
-            c, d = int(rows[0]), int(rows[-1])
+            reach_rows = np.flatnonzero(reach)
+            c, d = int(reach_rows[0]), int(reach_rows[-1])
         s_lo, s_hi = max(box[k, 0], c), min(box[k, 1], d + 1)
         if s_lo >= s_hi:
             fa, fb = box[k, 0], box[k, 1] - 1
