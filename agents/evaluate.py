@@ -25,7 +25,6 @@ problem infeasible on its grid, its row is left out, the gaps are NaN and ``note
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -35,6 +34,8 @@ from typing import Any
 import numpy as np
 
 from agents.policies.base import Policy, PolicyError, Trajectory, make_env, simulate
+from exms_gym.digest import digest
+from exms_gym.objectives import OBJECTIVES, report_unit
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -43,7 +44,6 @@ __all__ = [
     "dp_reference",
     "evaluate",
     "make_policy",
-    "objective_units",
     "result_row",
 ]
 
@@ -57,11 +57,6 @@ RESULT_COLUMNS = (
 # environment then applied the least-violating one). A policy with such steps did not run
 # the mission within the model's limits, so its gap to the DP, which never violates them,
 # is not a like-for-like comparison.
-
-
-def objective_units(objective: str) -> tuple[str, float]:
-    """Reporting unit of an objective and the factor from SI (kg stays kg, J to MJ)."""
-    return ("kg", 1.0) if objective == "fuel" else ("MJ", 1e-6)
 
 
 def _cache_dir() -> Path:
@@ -92,15 +87,14 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     from dp_benchmark.grid import load_grid
     from dp_benchmark.problem import PowertrainStageModel
     from dp_benchmark.solver import solve
+    from dp_benchmark.source import source_digest
     from exms_gym.soc_correction import SocCorrection
 
     env = make_env(pt, mission)
     p_req = env.unwrapped.core.p_req_all[: int(env.unwrapped.core.mission_steps[0])]
     g = load_grid(grid)
-    key = hashlib.sha256(
-        json.dumps([pt.objective, pt.costs, pt.cfg.digest(), repr(g), _solver_digest()]).encode()
-        + np.ascontiguousarray(p_req).tobytes()
-    ).hexdigest()[:20]
+    key = digest(pt.objective, pt.costs, pt.cfg.digest(), repr(g), source_digest(),
+                 np.asarray(p_req), length=20)  # fmt: skip
     file = _cache_dir() / f"{key}.npz"
     cached = cache and file.is_file()
     if cached:
@@ -119,15 +113,6 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     corr = SocCorrection.from_powertrain(pt)
     j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
     return DPReference(tr, j, solve_s, str(grid), cached)
-
-
-def _solver_digest() -> str:
-    import dp_benchmark
-
-    h = hashlib.sha256()
-    for f in sorted(Path(dp_benchmark.__file__).parent.glob("*.py")):
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
 
 
 class _PBattEnv:
@@ -192,7 +177,7 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
 
 
 def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | None) -> dict:
-    unit, f = objective_units(tr.objective)
+    f = report_unit(tr.objective)[1]
     gap = (
         100.0 * (corrected_si - dp_corrected_si) / dp_corrected_si
         if dp_corrected_si is not None
@@ -228,7 +213,7 @@ def evaluate(
     figures and report.html into ``out``. Returns the results as a DataFrame."""
     import pandas as pd
 
-    from exms_gym.powertrain import OBJECTIVES, Powertrain
+    from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
     for o in objectives:
@@ -292,7 +277,7 @@ def evaluate(
     df.to_csv(out / "results.csv", index=False)
     (out / "notes.json").write_text(json.dumps(notes, indent=2))
     if figures:
-        from agents.report_eval import write_report
+        from agents.reports.evaluation import write_report
 
         write_report(out, df, trajs, notes)
     return df

@@ -234,7 +234,7 @@ def train(
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from exms_gym.powertrain import OBJECTIVES
+    from exms_gym.objectives import OBJECTIVES
 
     algo = algo.lower()
     cls = load_algo(algo)

@@ -1,5 +1,6 @@
-"""From a DP solution to the reported results: the model's own simulation of the chosen
-controls, ``trajectory.csv``, ``summary.json`` and the figures.
+"""From a DP solution to the reported numbers: the model's own simulation of the chosen
+controls (the rows of ``trajectory.csv``) and their summary (``summary.json``); the files
+and figures are written by the reports (``agents.reports.dp``).
 
 The reported metrics come from :meth:`Powertrain.step` with ``terms=True`` at the
 forward pass's continuous states, not from the grid. Exergy totals are magnitudes of the
@@ -8,7 +9,6 @@ genset's cumulative |X_dest| and |X_heat| in MJ; fuel in kg.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import resource
@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from dp_benchmark.solver import DPSolution
+from exms_gym.objectives import report_unit
 
 
 def peak_rss_mb() -> float:
@@ -100,7 +101,7 @@ def summary(
         "exergy_destruction_mj": dest_mj,
         "heat_exergy_mj": heat_mj,
         "objective_value": value,
-        "objective_unit": "kg" if objective == "fuel" else "MJ",
+        "objective_unit": report_unit(objective)[0],
         "cost_to_go_initial": sol.optimal_cost_grid,
         "forward_cost": sol.forward_cost,
         "soc_initial": float(sol.soc[0]),
@@ -117,14 +118,3 @@ def summary(
         "kernel": sol.kernel,
         "machine": machine_name(),
     }
-
-
-def write_results(out: str | Path, traj: pd.DataFrame, summ: dict[str, Any]) -> Path:
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    traj.to_csv(out / "trajectory.csv", index=False)
-    (out / "summary.json").write_text(json.dumps(summ, indent=2))
-    from dp_benchmark.figures import solve_figures
-
-    solve_figures(traj, summ, out)
-    return out

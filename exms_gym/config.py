@@ -10,8 +10,6 @@ path: an unknown or missing key, a wrong type, or a physically impossible value.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 from typing import Any, Literal
 
@@ -26,6 +24,8 @@ from pydantic import (
     ValidationError,
     model_validator,
 )
+
+from exms_gym.digest import digest as digest_of
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = REPO_ROOT / "configs"
@@ -255,8 +255,7 @@ class VehicleConfig(_Section):
 
     def digest(self) -> str:
         """A stable hash of every value, used to key caches of derived data."""
-        text = json.dumps(self.model_dump(mode="json"), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return digest_of(self.model_dump(mode="json"))
 
 
 def _split_leaves(node: Any, path: str, sources: dict[str, str], file: Path) -> Any:

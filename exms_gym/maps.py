@@ -20,7 +20,6 @@ an environment or a DP problem loads it instead of rebuilding.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from dataclasses import dataclass
@@ -30,16 +29,8 @@ import numpy as np
 
 from exms_gym.components.genset import Genset
 from exms_gym.config import VehicleConfig, load_vehicle_config
-
-OBJECTIVES: tuple[str, ...] = ("fuel", "exergy_destruction", "heat_exergy")
-#: the column along a line that is each objective's running cost (SI, per second)
-COST_COLUMN = {
-    "fuel": "fuel_kg_s",
-    "exergy_destruction": "x_dest_genset_w",
-    "heat_exergy": "x_heat_genset_w",
-}
-#: unit of each objective's running cost, and its integral
-COST_UNIT = {"fuel": ("kg/s", "kg"), "exergy_destruction": ("W", "J"), "heat_exergy": ("W", "J")}
+from exms_gym.digest import files_digest
+from exms_gym.objectives import COST_COLUMN, OBJECTIVES, check_objective
 
 _MODEL_SOURCES = (
     "components/thermo.py",
@@ -50,20 +41,10 @@ _MODEL_SOURCES = (
 )
 
 
-def check_objective(objective: str) -> str:
-    if objective not in OBJECTIVES:
-        expected = ", ".join(OBJECTIVES)
-        raise ValueError(f"unknown objective {objective!r}; expected one of {expected}")
-    return objective
-
-
 def model_version() -> str:
     """A hash of the source code that the maps depend on."""
     root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for rel in _MODEL_SOURCES:
-        h.update((root / rel).read_bytes())
-    return h.hexdigest()[:12]
+    return files_digest((root / rel for rel in _MODEL_SOURCES), length=12)
 
 
 @dataclass(frozen=True)

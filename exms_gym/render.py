@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exms_gym.maps import COST_UNIT
+from exms_gym.objectives import COST_UNIT
 
 __all__ = ["Dashboard"]
 

@@ -58,17 +58,17 @@ def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
 
 
 def test_compare_reports_an_infeasible_objective_and_draws_the_others(tmp_path, monkeypatch):
-    import agents.cli.dp_cmd as dp_cmd
+    import agents.dp_runs as dp_runs
     from dp_benchmark.solver import InfeasibleProblemError
 
-    solve_one = dp_cmd.run_solve
+    solve_one = dp_runs.solve_mission
 
-    def refuse_destruction(mission, cycle, aux_kw, objective, *args, **kwargs):
-        if objective == "exergy_destruction":
+    def refuse_destruction(out, **kwargs):
+        if kwargs["objective"] == "exergy_destruction":
             raise InfeasibleProblemError("infeasible problem: T_GEN_HIGH", 7, "T_GEN_HIGH")
-        return solve_one(mission, cycle, aux_kw, objective, *args, **kwargs)
+        return solve_one(out, **kwargs)
 
-    monkeypatch.setattr(dp_cmd, "run_solve", refuse_destruction)
+    monkeypatch.setattr(dp_runs, "solve_mission", refuse_destruction)
     out = tmp_path / "cmp"
     res = CliRunner().invoke(app, ["dp", "compare", "--cycle", str(_cycle(tmp_path)),
                                    "--out", str(out), "--no-progress"])  # fmt: skip

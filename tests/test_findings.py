@@ -3,7 +3,7 @@ import copy
 import numpy as np
 import pandas as pd
 
-from agents.findings import findings, findings_table
+from agents.reports.findings import findings, findings_table
 
 
 def _summaries():

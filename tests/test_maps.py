@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from exms_gym.maps import COST_COLUMN, OBJECTIVES, GensetMaps, build_maps, fit_costs
+from exms_gym.maps import GensetMaps, build_maps, fit_costs
+from exms_gym.objectives import COST_COLUMN, OBJECTIVES
 
 
 def test_each_line_is_optimal_for_its_own_objective(maps):

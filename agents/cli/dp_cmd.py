@@ -1,10 +1,10 @@
-"""``exms dp``: Dynamic Programming solves, comparisons and problem export."""
+"""``exms dp``: Dynamic Programming solves, comparisons and problem export.
+
+The runs are :mod:`agents.dp_runs`; an invalid input or a problem the DP refuses as
+infeasible (every such error is a ``ValueError``) exits with code 2 and its message.
+"""
 
 from __future__ import annotations
-
-import hashlib
-import json
-from pathlib import Path
 
 import typer
 
@@ -19,34 +19,14 @@ _COSTS = typer.Option("poly", "--costs", help="poly (polynomial fits) | table (r
 _PROGRESS = typer.Option(True, "--progress/--no-progress", help="Show a progress bar.")
 
 
-def _problem(mission, cycle, aux_kw, objective, costs):
-    from dp_benchmark.problem import PowertrainStageModel
-    from exms_gym.demand import compute_demand
-    from exms_gym.missions import load_mission
-    from exms_gym.powertrain import Powertrain
-
+def _one_source(mission: str | None, cycle: str | None) -> None:
     if (mission is None) == (cycle is None):
         raise typer.BadParameter("give exactly one of --mission or --cycle")
-    m = load_mission(mission or cycle, aux_power_kw=aux_kw)
-    pt = Powertrain(objective=objective, costs=costs)
-    demand = compute_demand(m, pt.cfg)
-    name = mission or Path(cycle).stem
-    return pt, demand, PowertrainStageModel(pt, demand.p_req_w, demand.dt_s), name
 
 
-def run_solve(mission, cycle, aux_kw, objective, grid, costs, out, progress=True) -> dict:
-    """Solve one problem and write trajectory.csv, summary.json and figures to ``out``."""
-    from dp_benchmark.grid import load_grid
-    from dp_benchmark.results import simulate, summary, write_results
-    from dp_benchmark.solver import solve
-
-    pt, demand, model, name = _problem(mission, cycle, aux_kw, objective, costs)
-    sol = solve(model, load_grid(grid), progress=progress)
-    traj = simulate(pt, demand, sol)
-    summ = summary(traj, sol, mission=name, objective=objective,
-                   aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=demand.dt_s)  # fmt: skip
-    write_results(out, traj, summ)
-    return summ
+def _fail(err: Exception) -> typer.Exit:
+    typer.echo(f"error: {err}", err=True)
+    return typer.Exit(2)
 
 
 @app.command("solve")
@@ -64,44 +44,20 @@ def solve_cmd(
     """Solve one optimal-control problem by DP and write its results."""
     from rich import print as rprint
 
-    from dp_benchmark.solver import InfeasibleProblemError
+    from agents.dp_runs import solve_mission, solve_problem_file
 
+    if problem is None:
+        _one_source(mission, cycle)
     try:
         if problem is not None:
-            summ = _solve_file(problem, out, progress)
+            summ = solve_problem_file(problem, out, progress)
         else:
-            summ = run_solve(mission, cycle, aux_kw, objective, grid, costs, out, progress)
-    except InfeasibleProblemError as err:
-        rprint(f"[red]{err}")
-        raise typer.Exit(2) from None
+            summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
+                                 objective=objective, grid=grid, costs=costs,
+                                 progress=progress)  # fmt: skip
+    except ValueError as err:  # InfeasibleProblemError among them
+        raise _fail(err) from None
     rprint({k: summ[k] for k in summ if k not in ("machine", "grid")})
-
-
-def _solve_file(problem: str, out: str, progress: bool) -> dict:
-    import numpy as np
-
-    from dp_benchmark.export import axes_from_arrays, read_problem
-    from dp_benchmark.problem import TableStageModel
-    from dp_benchmark.solver import solve
-
-    data = read_problem(problem)
-    model = TableStageModel(data)
-    sol = solve(model, axes_from_arrays(data), progress=progress)
-    stored = float(np.ravel(data["optimal_cost"])[0]) if "optimal_cost" in data else None
-    summ = {
-        "problem": str(problem),
-        "optimal_cost": sol.optimal_cost_grid,
-        "stored_optimal_cost": stored,
-        "forward_cost": sol.forward_cost,
-        "soc_final": float(sol.soc[-1]),
-        "t_gen_max_c": float(sol.t_gen_c.max()),
-        "solve_time_s": sol.solve_time_s,
-        "grid": sol.axes.summary(model.n_stages),
-    }
-    Path(out).mkdir(parents=True, exist_ok=True)
-    np.savetxt(Path(out) / "p_batt_w.csv", sol.p_batt_w, delimiter=",")
-    (Path(out) / "summary.json").write_text(json.dumps(summ, indent=2))
-    return summ
 
 
 @app.command("export")
@@ -116,25 +72,16 @@ def export_cmd(
     progress: bool = _PROGRESS,
 ) -> None:
     """Write the problem as plain arrays (and the solver's optimal cost on them)."""
-    from rich import print as rprint
+    from agents.dp_runs import export_problem
 
-    from dp_benchmark.export import problem_arrays, write_problem
-    from dp_benchmark.grid import load_grid, make_axes
-    from dp_benchmark.problem import TableStageModel
-    from dp_benchmark.solver import solve
-
-    _, _, model, _ = _problem(mission, cycle, aux_kw, objective, costs)
-    axes = make_axes(load_grid(grid), model)
-    arrays = problem_arrays(model, axes)
-    sol = solve(TableStageModel(arrays), axes, progress=progress, store_policy=False)
-    arrays["optimal_cost"] = sol.optimal_cost_grid
-    path = write_problem(out, arrays)
-    rprint(f"wrote {path} (optimal cost {sol.optimal_cost_grid:.6g})")
-
-
-def _inputs_key(mission, cycle, aux_kw, objective, grid, costs) -> str:
-    text = json.dumps([mission, cycle, aux_kw, objective, grid, costs])
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    _one_source(mission, cycle)
+    try:
+        path, cost = export_problem(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
+                                    objective=objective, grid=grid, costs=costs,
+                                    progress=progress)  # fmt: skip
+    except ValueError as err:
+        raise _fail(err) from None
+    typer.echo(f"wrote {path} (optimal cost {cost:.6g})")
 
 
 @app.command("compare")
@@ -151,56 +98,16 @@ def compare_cmd(
 
     Each objective's result is written as soon as it is solved; a rerun skips objectives
     already solved with the same inputs."""
-    import pandas as pd
-    from rich import print as rprint
-
-    from dp_benchmark import figures
-    from dp_benchmark.results import machine_name
-    from dp_benchmark.solver import InfeasibleProblemError
+    from agents.dp_runs import compare
 
     if mission is None and cycle is None:
         mission = "munson"
-    base = Path(out)
-    base.mkdir(parents=True, exist_ok=True)
-    summaries, trajs, refused = [], {}, {}
-    for objective in ("fuel", "exergy_destruction", "heat_exergy"):
-        sub = base / objective
-        key = _inputs_key(mission, cycle, aux_kw, objective, grid, costs)
-        done = sub / "summary.json"
-        if done.exists() and json.loads(done.read_text()).get("inputs_key") == key:
-            summ = json.loads(done.read_text())
-            rprint(f"{objective}: already solved, skipped")
-        else:
-            try:
-                summ = run_solve(mission, cycle, aux_kw, objective, grid, costs, sub, progress)
-            except InfeasibleProblemError as err:
-                refused[objective] = err
-                rprint(f"[red]{objective}: {err}[/red]")
-                continue
-            summ["inputs_key"] = key
-            done.write_text(json.dumps(summ, indent=2))
-        summaries.append(summ)
-        trajs[objective] = pd.read_csv(sub / "trajectory.csv")
-    if not summaries:
+    _one_source(mission, cycle)
+    try:
+        result = compare(out, mission=mission, cycle=cycle, aux_kw=aux_kw, grid=grid,
+                         costs=costs, progress=progress, log=typer.echo)  # fmt: skip
+    except ValueError as err:  # an invalid input; refused objectives are in the result
+        raise _fail(err) from None
+    if result.table3 is None:
         raise typer.Exit(2)
-    name = summaries[0]["mission"]
-    figures.comparison_figures(trajs, name, base)
-    figures.bars(summaries, base / "fig24_summary.png")
-    mach = machine_name()
-    lines = [
-        f"# Table 3 — computational time ({name}, grid {grid}, costs {costs})",
-        "",
-        f"Machine: {mach['cpu']}, {mach['cores']} cores, {mach['memory_gb']:.0f} GB",
-        "",
-        "| objective | solve time [s] | evaluations/s | fuel [kg] | X_dest [MJ] | X_heat [MJ] |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
-    for s in summaries:
-        lines.append(
-            f"| {s['objective']} | {s['solve_time_s']:.1f} | {s['evaluations_per_s']:.3g} | "
-            f"{s['fuel_kg']:.3f} | {s['exergy_destruction_mj']:.2f} | {s['heat_exergy_mj']:.2f} |"
-        )
-    for objective, err in refused.items():
-        lines.append(f"| {objective} | infeasible ({err.reason} at stage {err.stage}) | | | | |")
-    (base / "table3.md").write_text("\n".join(lines) + "\n")
-    rprint("\n".join(lines))
+    typer.echo(result.table3)

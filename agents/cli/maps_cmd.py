@@ -17,7 +17,7 @@ def maps(
     from rich.console import Console
     from rich.table import Table
 
-    from agents.maps_report import write_maps
+    from agents.reports.maps import write_maps
     from exms_gym.config import ConfigError, load_vehicle_config
 
     console = Console()

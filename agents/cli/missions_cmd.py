@@ -99,40 +99,7 @@ def show(
     if s["infeasible"] is not None:
         console.print(f"[yellow]not feasible for this vehicle:[/yellow] {s['infeasible']}")
     if plot is not None:
-        _plot(m, cfg, plot)
+        from agents.reports.missions import mission_figure
+
+        mission_figure(m, cfg, plot)
         console.print(f"figure written to {plot}")
-
-
-def _plot(mission, cfg, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from exms_gym.demand import compute_demand, wheel_steps
-    from exms_gym.missions import MissionInfeasibleError
-
-    t_min = mission.time_s / 60.0
-    fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
-    ax[0].plot(t_min, mission.speed_mps * 3.6)
-    ax[0].set_ylabel("speed [km/h]")
-    ax[1].plot(t_min, mission.grade * 100.0)
-    ax[1].set_ylabel("grade [%]")
-    _, _, _, p_wheel = wheel_steps(mission, cfg.vehicle)
-    t_step = mission.time_s[:-1] / 60.0
-    ax[2].plot(t_step, p_wheel / 1e3, label="$P_w$ (wheels)")
-    try:
-        d = compute_demand(mission, cfg)
-        ax[2].plot(t_step, d.p_req_w / 1e3, label="$P_{req}$ (bus, Eq. 1)", alpha=0.8)
-    except MissionInfeasibleError:
-        pass
-    ax[2].axhline(0.0, color="k", lw=0.5)
-    ax[2].set_ylabel("power [kW]")
-    ax[2].set_xlabel("time [min]")
-    ax[2].legend(loc="best")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-    ax[0].set_title(f"{mission.name}: {mission.distance_m / 1e3:.1f} km")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)

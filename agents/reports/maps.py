@@ -12,27 +12,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from agents.reports.plotting import STRATEGY_LABEL, pyplot
+from agents.reports.plotting import save as save_figure
 from exms_gym.config import VehicleConfig, load_vehicle_config
-from exms_gym.maps import COST_COLUMN, OBJECTIVES, GensetMaps, load_maps
+from exms_gym.maps import GensetMaps, load_maps
+from exms_gym.objectives import COST_COLUMN, OBJECTIVES
 
-OBJECTIVE_LABEL = {
-    "fuel": "EMS (min fuel)",
-    "exergy_destruction": "ExMS 1 (min exergy destruction)",
-    "heat_exergy": "ExMS 2 (min heat exergy)",
-}
 _ENGINE_COLUMNS = (
     "speed_rpm torque_nm p_eng_w fuel_g_s p_fuel_w p_fric_w q_cyl_w h_exh_w t_exh_k x_fuel_w "
     "x_intake_w x_work_w x_heat_w x_exh_w x_comb_w x_fric_w x_others_w t_cyl_k p_cyl_bar lambda"
 ).split()
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def engine_grid(cfg: VehicleConfig, n_speed: int = 53, n_torque: int = 65):
@@ -127,15 +116,11 @@ def write_figures(cfg: VehicleConfig, maps: GensetMaps, out: Path) -> list[Path]
     from exms_gym.components.battery import BatteryPack
     from exms_gym.components.generator import InductionGenerator
 
-    plt = _plt()
+    plt = pyplot()
     files: list[Path] = []
 
     def save(fig, name):
-        path = out / name
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
+        files.append(save_figure(fig, out / name, dpi=110))
 
     battery = BatteryPack(cfg.battery, cfg.reference)
     soc = np.linspace(0.0, 1.0, 201)
@@ -221,7 +206,7 @@ def write_figures(cfg: VehicleConfig, maps: GensetMaps, out: Path) -> list[Path]
         ax.set(
             xlabel="P_gen [kW]",
             ylabel=label,
-            title=f"Fig. {num} — {OBJECTIVE_LABEL[obj]}, T_gen = 25 °C",
+            title=f"Fig. {num} — {STRATEGY_LABEL[obj]}, T_gen = 25 °C",
         )
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)

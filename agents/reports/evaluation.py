@@ -3,19 +3,25 @@
 One figure per mission and objective, four panels sharing the time axis: the genset's
 power (every policy over the DP's), SOC, T_gen and the cumulative running cost
 (kg or MJ); and a bar chart of the SOC-corrected gaps to the DP.
+
+The report takes everything it shows as arguments: the results table, the trajectories
+and the notes of the evaluation.
 """
 
 from __future__ import annotations
 
-import html
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["write_report", "mission_figure"]
+from agents.reports import html
+from agents.reports.plotting import pyplot, save
+from exms_gym.objectives import report_unit
 
-_METHOD = (
+__all__ = ["METHOD", "gap_figure", "mission_figure", "write_report"]
+
+METHOD = (
     "Every policy runs one episode of ExergyHEV-v0 per mission and objective; the DP "
     "reference is the DP's optimal P_batt sequence replayed in the same environment. "
     "SOC correction: a run ending at SOC_f is charged the electrochemical energy "
@@ -27,18 +33,13 @@ _METHOD = (
 )
 
 
-def mission_figure(trajs: list, file: Path, title: str) -> None:
-    """Power split, SOC, T_gen and cumulative cost of every trajectory."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from agents.evaluate import objective_units
-
+def mission_figure(trajs: list, file: Path, title: str) -> Path:
+    """Power split, SOC, T_gen and cumulative cost of every trajectory (one objective)."""
+    plt = pyplot()
     fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    unit = report_unit(trajs[0].objective)[0] if trajs else ""
     for tr in trajs:
-        unit, f = objective_units(tr.objective)
+        f = report_unit(tr.objective)[1]
         is_dp = tr.policy == "dp"
         style = {"color": "k", "lw": 1.6, "zorder": 5} if is_dp else {"lw": 0.9, "alpha": 0.8}
         t = tr.t_s
@@ -48,7 +49,6 @@ def mission_figure(trajs: list, file: Path, title: str) -> None:
         ax[3].plot(t, np.cumsum(tr.cost) * tr.dt_s * f, **style)
     if trajs:
         ax[0].plot(trajs[0].t_s, trajs[0].p_req_w / 1e3, color="0.6", lw=0.6, label="P_req")
-        unit = objective_units(trajs[0].objective)[0]
     ax[0].set_ylabel("P_gen [kW]")
     ax[1].set_ylabel("SOC [-]")
     ax[2].set_ylabel("T_gen [°C]")
@@ -57,24 +57,19 @@ def mission_figure(trajs: list, file: Path, title: str) -> None:
     ax[0].legend(ncol=4, fontsize=8)
     for a in ax:
         a.grid(alpha=0.3)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(file, dpi=90)
-    plt.close(fig)
+    return save(fig, file, title, dpi=90)
 
 
-def _gap_figure(df, file: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def gap_figure(df, file: Path) -> Path | None:
+    """Bars of every policy's SOC-corrected gap to the DP; ``None`` (nothing drawn) when
+    no policy has a gap."""
     d = df[df["policy"] != "dp"]
     if d.empty or d["gap_to_dp_pct"].isna().all():
-        return
-    labels = [f"{m}\n{o}" for m, o in d[["mission", "objective"]].drop_duplicates().values]
-    pols = list(dict.fromkeys(d["policy"]))
+        return None
     keys = d[["mission", "objective"]].drop_duplicates().values
+    labels = [f"{m}\n{o}" for m, o in keys]
+    pols = list(dict.fromkeys(d["policy"]))
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(labels)), 4))
     w = 0.8 / max(len(pols), 1)
     for i, p in enumerate(pols):
@@ -88,51 +83,42 @@ def _gap_figure(df, file: Path) -> None:
     ax.axhline(0, color="k", lw=0.8)
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(file, dpi=90)
-    plt.close(fig)
+    return save(fig, file, dpi=90)
 
 
 def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
-    """Write the figures and ``report.html`` into ``out``; returns the report's path."""
+    """Write the figures and ``report.html`` into ``out``; returns the report's path.
+
+    Args:
+        out: the evaluation's folder (figures go into ``out/figures``).
+        df: the results table, one row per run (``results.csv``).
+        trajs: the trajectories of each (mission, objective), DP first where solved.
+        notes: ``grid``, and optionally ``dp_failed``, ``failed`` and ``tuned``
+            (``notes.json``).
+    """
     out = Path(out)
     figs = out / "figures"
-    figs.mkdir(parents=True, exist_ok=True)
     items = []
     for (mission, objective), runs in trajs.items():
         name = f"{mission}_{objective}.png"
-        mission_figure(runs, figs / name, f"{mission} — {objective}")
-        items.append((f"{mission} — {objective}", f"figures/{name}"))
-    _gap_figure(df, figs / "gaps.png")
-    table = df.to_html(index=False, float_format=lambda x: f"{x:.4g}", border=0)
-    parts = [
-        "<!doctype html><html><head><meta charset='utf-8'><title>exms evaluation</title>",
-        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
-        "table{border-collapse:collapse;font-size:12px}td,th{padding:2px 6px;"
-        "border-bottom:1px solid #ddd}</style></head><body>",
+        title = f"{mission} — {objective}"
+        mission_figure(runs, figs / name, title)
+        items.append((title, f"figures/{name}"))
+    gaps = gap_figure(df, figs / "gaps.png")
+    body = [
         "<h1>Online policies against the DP optimum</h1>",
-        f"<p>DP reference grid: <code>{html.escape(str(notes.get('grid')))}</code>.</p>",
-        f"<h2>Method</h2><p>{html.escape(_METHOD)}</p>",
+        f"<p>DP reference grid: <code>{html.escape(notes.get('grid'))}</code>.</p>",
+        f"<h2>Method</h2><p>{html.escape(METHOD)}</p>",
         "<h2>Results</h2>",
-        table,
+        html.table(df),
     ]
-    if (figs / "gaps.png").is_file():
-        parts.append("<img src='figures/gaps.png' style='max-width:100%'>")
+    if gaps is not None:
+        body.append(html.image("figures/gaps.png", "gap to the DP, SOC-corrected", wide=True))
     failed = {**notes.get("dp_failed", {}), **notes.get("failed", {})}
     if failed:
-        parts.append("<h2>Runs that could not be made</h2><ul>")
-        for k, v in failed.items():
-            parts.append(f"<li>{html.escape(k)}: {html.escape(v)}</li>")
-        parts.append("</ul>")
+        body += ["<h2>Runs that could not be made</h2>", html.bullets(failed)]
     if notes.get("tuned"):
-        parts.append("<h2>Per-mission tuning</h2><ul>")
-        for k, v in notes["tuned"].items():
-            parts.append(f"<li>{html.escape(k)}: {html.escape(str(v))}</li>")
-        parts.append("</ul>")
-    parts.append("<h2>Trajectories</h2>")
-    for title, src in items:
-        parts.append(f"<h3>{html.escape(title)}</h3><img src='{src}' style='max-width:100%'>")
-    parts.append("</body></html>")
-    file = out / "report.html"
-    file.write_text("\n".join(parts))
-    return file
+        body += ["<h2>Per-mission tuning</h2>", html.bullets(notes["tuned"])]
+    body.append("<h2>Trajectories</h2>")
+    body += [html.image(src, title, wide=True) for title, src in items]
+    return html.write_page(out / "report.html", "exms evaluation", body)

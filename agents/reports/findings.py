@@ -12,6 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from exms_gym.objectives import OBJECTIVES
+
+__all__ = ["MUNSON", "Finding", "findings", "findings_table"]
+
+#: the paper's three missions, in its order
 MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
 
 
@@ -75,8 +80,8 @@ def findings(
         d = _rel(ex2["exergy_destruction_mj"], ems["exergy_destruction_mj"])
         out.append(Finding("ExMS 2 vs EMS: exergy destruction", m, "at least +14 %",
                            f"{d:+.2f} %", d > 0))  # fmt: skip
-        t_max = {obj: summaries[(m, obj)]["t_gen_max_c"] for obj in
-                 ("fuel", "exergy_destruction", "heat_exergy") if (m, obj) in summaries}  # fmt: skip
+        t_max = {obj: summaries[(m, obj)]["t_gen_max_c"] for obj in OBJECTIVES
+                 if (m, obj) in summaries}  # fmt: skip
         hottest = max(t_max, key=t_max.get)
         out.append(Finding("ExMS 2 gives the highest generator temperature", m,
                            "ExMS 2 highest", f"highest: {hottest} "
@@ -100,4 +105,5 @@ def findings(
 
 
 def findings_table(found: list[Finding]) -> pd.DataFrame:
+    """One row per finding: the claim, the mission, the paper's number, ours, the verdict."""
     return pd.DataFrame([f.as_row() for f in found])
