@@ -28,3 +28,42 @@ def maps(cfg):
     from exms_gym.maps import load_maps
 
     return load_maps(cfg)
+
+
+@pytest.fixture(scope="session")
+def html_tables():
+    """A reader of the tables of an HTML page: a list of tables, each a list of rows
+    (``dict`` header -> cell text), the header taken from the ``<th>`` cells."""
+    from html.parser import HTMLParser
+
+    class _Tables(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.tables, self._row, self._cell = [], None, None
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "table":
+                self.tables.append([])
+            elif tag == "tr":
+                self._row = []
+            elif tag in ("td", "th"):
+                self._cell = []
+
+        def handle_endtag(self, tag):
+            if tag in ("td", "th") and self._cell is not None:
+                self._row.append("".join(self._cell).strip())
+                self._cell = None
+            elif tag == "tr" and self._row is not None:
+                self.tables[-1].append(self._row)
+                self._row = None
+
+        def handle_data(self, data):
+            if self._cell is not None:
+                self._cell.append(data)
+
+    def read(text: str) -> list[list[dict[str, str]]]:
+        parser = _Tables()
+        parser.feed(text)
+        return [[dict(zip(t[0], row, strict=True)) for row in t[1:]] for t in parser.tables if t]
+
+    return read

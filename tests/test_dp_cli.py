@@ -53,8 +53,23 @@ def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
     heat = {o: json.loads((out / o / "summary.json").read_text())["heat_exergy_mj"]
             for o in ("fuel", "exergy_destruction", "heat_exergy")}  # fmt: skip
     assert heat["heat_exergy"] <= min(heat.values()) * (1 + 1e-3)
+    _table3_holds_the_summaries(out)
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0 and again.output.count("already solved") == 3
+    assert "| solve time [s] |" in again.output  # the table printed as written, unmangled
+
+
+def _table3_holds_the_summaries(out):
+    """Each row of table3.md shows the numbers of its objective's summary.json."""
+    rows = [line.strip("|").split("|") for line in (out / "table3.md").read_text().splitlines()
+            if line.startswith("| ") and not line.startswith(("| objective", "| ---"))]  # fmt: skip
+    assert [r[0].strip() for r in rows] == ["fuel", "exergy_destruction", "heat_exergy"]
+    for objective, *cells in rows:
+        s = json.loads((out / objective.strip() / "summary.json").read_text())
+        shown = [c.strip() for c in cells]
+        assert shown == [f"{s['solve_time_s']:.1f}", f"{s['evaluations_per_s']:.3g}",
+                         f"{s['fuel_kg']:.3f}", f"{s['exergy_destruction_mj']:.2f}",
+                         f"{s['heat_exergy_mj']:.2f}"], objective  # fmt: skip
 
 
 def test_compare_reports_an_infeasible_objective_and_draws_the_others(tmp_path, monkeypatch):
@@ -78,3 +93,17 @@ def test_compare_reports_an_infeasible_objective_and_draws_the_others(tmp_path, 
     assert "| exergy_destruction | infeasible (T_GEN_HIGH at stage 7) |" in table
     assert (out / "fig24_summary.png").is_file() and (out / "power_split.png").is_file()
     assert not (out / "exergy_destruction" / "summary.json").exists()
+
+
+def test_bad_inputs_exit_with_code_2_and_the_reason(tmp_path):
+    import pytest
+
+    from agents.dp_runs import build_problem
+
+    run = CliRunner().invoke
+    res = run(app, ["dp", "solve", "--out", str(tmp_path / "a"), "--no-progress"])
+    assert res.exit_code == 2 and "exactly one of --mission or --cycle" in res.output
+    res = run(app, ["dp", "solve", "--mission", "nope", "--out", str(tmp_path / "b")])
+    assert res.exit_code == 2 and "unknown mission 'nope'" in res.output
+    with pytest.raises(ValueError, match="exactly one"):
+        build_problem(mission="munson", cycle=str(_cycle(tmp_path)))

@@ -49,6 +49,12 @@ def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
                        grid=str(setup / "grid.yaml"))  # fmt: skip
     assert ref.cached
     assert ref.soc_corrected * 1.0 == pytest.approx(dp.objective_value_soc_corrected, rel=1e-12)
+    # a changed DP solver source is another key: solved again, to the same optimum
+    monkeypatch.setattr("dp_benchmark.source.source_digest", lambda: "another solver")
+    again = dp_reference(Powertrain(objective="fuel"), str(setup / "short.csv"),
+                         grid=str(setup / "grid.yaml"))  # fmt: skip
+    assert not again.cached
+    assert again.soc_corrected == ref.soc_corrected
 
 
 def test_unknown_policy_is_refused(setup):

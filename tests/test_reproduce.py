@@ -50,3 +50,78 @@ def test_rerun_skips_what_is_up_to_date(report):
     reproduce(out, grid="quick", horizon_s=60, progress=False, log=said.append)
     assert any("maps: up to date" in s for s in said)
     assert sum("up to date" in s for s in said) >= 10
+
+
+def _close(cell: str, value: float) -> bool:
+    """A number shown to four significant digits (thousands with commas) against its value."""
+    shown = float(cell.replace(",", ""))
+    return abs(shown - value) <= max(5e-4 * abs(value), 0.5 if abs(value) >= 1e4 else 0.0)
+
+
+def _table_with(tables, column):
+    (table,) = [t for t in tables if t and column in t[0]]
+    return table
+
+
+def _summaries_on_disk(out):
+    import json
+
+    found = {}
+    for f in sorted((out / "dp").glob("*/*/summary.json")):
+        found[(f.parent.parent.name, f.parent.name)] = json.loads(f.read_text())
+    return found
+
+
+def test_the_dp_table_holds_the_numbers_of_every_summary(report, html_tables):
+    out, text = report
+    on_disk = _summaries_on_disk(out)
+    rows = _table_with(html_tables(text), "fuel [kg]")
+    assert len(rows) == len(on_disk) >= 9
+    columns = {"fuel [kg]": "fuel_kg", "|X_dest,genset| [MJ]": "exergy_destruction_mj",
+               "|X_heat,genset| [MJ]": "heat_exergy_mj", "SOC final": "soc_final",
+               "T_gen max [°C]": "t_gen_max_c"}  # fmt: skip
+    for row in rows:
+        key = row["objective"] if row["costs"] == "poly" else f"{row['objective']}_table"
+        summ = on_disk[(row["mission"], key)]
+        for col, name in columns.items():
+            assert _close(row[col], summ[name]), (row["mission"], key, col, row[col], summ[name])
+
+
+def test_table3_holds_the_solve_times_of_the_summaries(report, html_tables):
+    out, text = report
+    on_disk = _summaries_on_disk(out)
+    rows = _table_with(html_tables(text), "fuel ours [s]")
+    assert [r["mission"] for r in rows] == ["munson", "munson-slope", "munson-slope-aux40"]
+    for row in rows:
+        for obj in ("fuel", "exergy_destruction", "heat_exergy"):
+            summ = on_disk.get((row["mission"], obj))
+            want = f"{summ['solve_time_s']:.1f}" if summ else "infeasible"
+            assert row[f"{obj} ours [s]"] == want, (row["mission"], obj)
+        assert not any("paper" in col for col in row)  # a cut mission is not the paper's
+
+
+def test_the_evaluation_and_findings_tables_follow_their_data(report, html_tables):
+    import pandas as pd
+
+    from agents.reports.findings import findings
+
+    out, text = report
+    tables = html_tables(text)
+    results = pd.read_csv(out / "evaluate" / "results.csv")
+    rows = _table_with(tables, "gap_to_dp_pct")
+    assert len(rows) == len(results)
+    for row, (_, res) in zip(rows, results.iterrows(), strict=True):
+        assert (row["mission"], row["objective"], row["policy"]) == (
+            res.mission, res.objective, res.policy)  # fmt: skip
+        for col in ("objective_value_soc_corrected", "soc_final", "fuel_kg"):
+            assert _close(row[col], res[col]), (row["policy"], col)
+        if pd.isna(res.gap_to_dp_pct):
+            assert row["gap_to_dp_pct"] == "no DP"
+        else:
+            assert _close(row["gap_to_dp_pct"], res.gap_to_dp_pct)
+    summaries = _summaries_on_disk(out)
+    trajs = {k: pd.read_csv(out / "dp" / k[0] / k[1] / "trajectory.csv") for k in summaries}
+    expected = [f.as_row() for f in findings(summaries, trajs)]
+    assert _table_with(tables, "direction agrees") == [
+        {k: str(v) for k, v in r.items()} for r in expected
+    ]

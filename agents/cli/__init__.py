@@ -29,7 +29,11 @@ def reproduce(
     """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report."""
     from agents.reproduce import reproduce as run
 
-    run(out, grid=grid, retrain=retrain, horizon_s=horizon_s)
+    try:
+        run(out, grid=grid, retrain=retrain, horizon_s=horizon_s)
+    except ValueError as err:  # an unknown grid or an invalid configuration
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(code=2) from None
 
 
 def main() -> None:
