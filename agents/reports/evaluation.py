@@ -19,7 +19,7 @@ from agents.reports import html
 from agents.reports.plotting import pyplot, save
 from exms_gym.objectives import report_unit
 
-__all__ = ["METHOD", "gap_figure", "mission_figure", "write_report"]
+__all__ = ["METHOD", "gap_figure", "trajectories_figure", "write_report"]
 
 METHOD = (
     "Every policy runs one episode of ExergyHEV-v0 per mission and objective; the DP "
@@ -33,7 +33,7 @@ METHOD = (
 )
 
 
-def mission_figure(trajs: list, file: Path, title: str) -> Path:
+def trajectories_figure(trajs: list, file: Path, title: str) -> Path:
     """Power split, SOC, T_gen and cumulative cost of every trajectory (one objective)."""
     plt = pyplot()
     fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
@@ -102,7 +102,7 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
     for (mission, objective), runs in trajs.items():
         name = f"{mission}_{objective}.png"
         title = f"{mission} — {objective}"
-        mission_figure(runs, figs / name, title)
+        trajectories_figure(runs, figs / name, title)
         items.append((title, f"figures/{name}"))
     gaps = gap_figure(df, figs / "gaps.png")
     body = [
