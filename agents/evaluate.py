@@ -25,7 +25,6 @@ problem infeasible on its grid, its row is left out, the gaps are NaN and ``note
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -36,6 +35,8 @@ import numpy as np
 
 from agents.policies.interface import Policy, PolicyError
 from agents.policies.rollout import Trajectory, make_env, replay, simulate
+from exms_gym.digest import digest
+from exms_gym.objectives import OBJECTIVES, report_unit
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -44,7 +45,6 @@ __all__ = [
     "dp_reference",
     "evaluate",
     "make_policy",
-    "objective_units",
     "result_row",
 ]
 
@@ -58,11 +58,6 @@ RESULT_COLUMNS = (
 # environment then applied the least-violating one). A policy with such steps did not run
 # the mission within the model's limits, so its gap to the DP, which never violates them,
 # is not a like-for-like comparison.
-
-
-def objective_units(objective: str) -> tuple[str, float]:
-    """Reporting unit of an objective and the factor from SI (kg stays kg, J to MJ)."""
-    return ("kg", 1.0) if objective == "fuel" else ("MJ", 1e-6)
 
 
 def _cache_dir() -> Path:
@@ -93,16 +88,15 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     from dp_benchmark.grid import load_grid
     from dp_benchmark.problem import PowertrainStageModel
     from dp_benchmark.solver import solve
+    from dp_benchmark.source import source_digest
     from exms_gym.demand import load_demand
     from exms_gym.soc_correction import SocCorrection
 
     env = make_env(pt, mission)
     p_req = load_demand(mission, pt.cfg, None)[1]
     g = load_grid(grid)
-    key = hashlib.sha256(
-        json.dumps([pt.objective, pt.costs, pt.cfg.digest(), repr(g), _solver_digest()]).encode()
-        + np.ascontiguousarray(p_req).tobytes()
-    ).hexdigest()[:20]
+    key = digest(pt.objective, pt.costs, pt.cfg.digest(), repr(g), source_digest(),
+                 np.asarray(p_req), length=20)  # fmt: skip
     file = _cache_dir() / f"{key}.npz"
     cached = cache and file.is_file()
     if cached:
@@ -121,15 +115,6 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     corr = SocCorrection.from_powertrain(pt)
     j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
     return DPReference(tr, j, solve_s, str(grid), cached)
-
-
-def _solver_digest() -> str:
-    import dp_benchmark
-
-    h = hashlib.sha256()
-    for f in sorted(Path(dp_benchmark.__file__).parent.glob("*.py")):
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
 
 
 def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None) -> Policy:
@@ -166,7 +151,7 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
 
 
 def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | None) -> dict:
-    unit, f = objective_units(tr.objective)
+    f = report_unit(tr.objective)[1]
     gap = (
         100.0 * (corrected_si - dp_corrected_si) / dp_corrected_si
         if dp_corrected_si is not None
@@ -202,7 +187,6 @@ def evaluate(
     figures and report.html into ``out``. Returns the results as a DataFrame."""
     import pandas as pd
 
-    from exms_gym.objectives import OBJECTIVES
     from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
@@ -267,7 +251,7 @@ def evaluate(
     df.to_csv(out / "results.csv", index=False)
     (out / "notes.json").write_text(json.dumps(notes, indent=2))
     if figures:
-        from agents.report_eval import write_report
+        from agents.reports.evaluation import write_report
 
         write_report(out, df, trajs, notes)
     return df

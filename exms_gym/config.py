@@ -10,8 +10,6 @@ path: an unknown or missing key, a wrong type, or a physically impossible value.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -27,6 +25,8 @@ from pydantic import (
     ValidationError,
     model_validator,
 )
+
+from exms_gym.digest import digest as digest_of
 
 Fraction = float
 
@@ -284,8 +284,7 @@ class VehicleConfig(_Section):
 
     def digest(self) -> str:
         """A stable hash of every value, used to key caches of derived data."""
-        text = json.dumps(self.model_dump(mode="json"), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return digest_of(self.model_dump(mode="json"))
 
 
 def _split_leaves(node: Any, path: str, sources: dict[str, str], file: Path) -> Any:

@@ -20,7 +20,6 @@ an environment or a DP problem loads it instead of rebuilding.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from dataclasses import dataclass
@@ -30,12 +29,8 @@ import numpy as np
 
 from exms_gym.components.genset import Genset
 from exms_gym.config import VehicleConfig, load_vehicle_config
-
-# The objectives' home is exms_gym.objectives; the names stay importable from here.
-from exms_gym.objectives import COST_COLUMN as COST_COLUMN
-from exms_gym.objectives import COST_UNIT as COST_UNIT
-from exms_gym.objectives import OBJECTIVES as OBJECTIVES
-from exms_gym.objectives import check_objective as check_objective
+from exms_gym.digest import files_digest
+from exms_gym.objectives import COST_COLUMN, OBJECTIVES, check_objective
 
 _MODEL_SOURCES = (
     "components/thermo.py",
@@ -49,10 +44,7 @@ _MODEL_SOURCES = (
 def model_version() -> str:
     """A hash of the source code that the maps depend on."""
     root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for rel in _MODEL_SOURCES:
-        h.update((root / rel).read_bytes())
-    return h.hexdigest()[:12]
+    return files_digest((root / rel for rel in _MODEL_SOURCES), length=12)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from exms_gym.maps import COST_UNIT
+from exms_gym.objectives import COST_UNIT
 
 __all__ = ["Dashboard"]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -17,7 +17,7 @@ def maps(
     from rich.console import Console
     from rich.table import Table
 
-    from agents.maps_report import write_maps
+    from agents.reports.maps import write_maps
     from exms_gym.config import ConfigError, load_vehicle_config
 
     console = Console()
@@ -28,7 +28,7 @@ def maps(
         raise typer.Exit(code=2) from None
     t0 = time.perf_counter()
     with console.status("building genset maps and figures"):
-        summary = write_maps(out, cfg)
+        summary: dict[str, Any] = write_maps(out, cfg)
     table = Table(title="Polynomial fits of the running costs (§3.5)")
     for col in ("objective", "degree", "RMSE %", "paper RMSE %"):
         table.add_column(col)
