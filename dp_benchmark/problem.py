@@ -194,25 +194,27 @@ PROBLEM_KEYS = (
     "soc_max",
     "optimal_cost",
 )
-_SCALARS = {
-    "dt_s",
-    "soc_initial",
-    "soc_final_min",
-    "soc_final_max",
-    "t_gen_initial_c",
-    "t0_c",
-    "q_batt_c",
-    "i_batt_min_a",
-    "i_batt_max_a",
-    "c_gen_j_per_k",
-    "h_gen_w_per_k",
-    "t_gen_max_c",
-    "p_gen_min_w",
-    "p_gen_max_w",
-    "soc_min",
-    "soc_max",
-    "optimal_cost",
-}
+_SCALARS = frozenset(
+    {
+        "dt_s",
+        "soc_initial",
+        "soc_final_min",
+        "soc_final_max",
+        "t_gen_initial_c",
+        "t0_c",
+        "q_batt_c",
+        "i_batt_min_a",
+        "i_batt_max_a",
+        "c_gen_j_per_k",
+        "h_gen_w_per_k",
+        "t_gen_max_c",
+        "p_gen_min_w",
+        "p_gen_max_w",
+        "soc_min",
+        "soc_max",
+        "optimal_cost",
+    }
+)
 
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

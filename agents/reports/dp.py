@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -33,11 +34,9 @@ __all__ = [
 ]
 
 # the paper's figure numbers of the three comparisons on its three missions
-PAPER_FIGURES = {
-    "munson": (15, 16, 17),
-    "munson-slope": (18, 19, 20),
-    "munson-slope-aux40": (21, 22, 23),
-}
+PAPER_FIGURES = MappingProxyType(
+    {"munson": (15, 16, 17), "munson-slope": (18, 19, 20), "munson-slope-aux40": (21, 22, 23)}
+)
 
 
 def _label(name: str) -> str:
