@@ -244,15 +244,6 @@ class TableStageModel:
     and the running cost bilinear in the tables over (node temperature, P_gen).
     """
 
-    soc_min: float
-    soc_max: float
-    soc_initial: float
-    soc_final_min: float
-    soc_final_max: float
-    t0_c: float
-    t_gen_initial_c: float
-    t_gen_max_c: float
-
     def __init__(self, arrays: dict[str, Any], cost_unit: str = "objective unit") -> None:
         missing = [k for k in PROBLEM_KEYS if k not in arrays and k != "optimal_cost"]
         if missing:
@@ -298,17 +289,14 @@ class TableStageModel:
             raise ProblemError("need p_gen_min_w < p_gen_max_w")
         self.dt_s = a["dt_s"]
         self.p_req_w = _check_demand(np.atleast_1d(a["p_req_w"]), self.dt_s)
-        for k in (
-            "soc_min",
-            "soc_max",
-            "soc_initial",
-            "soc_final_min",
-            "soc_final_max",
-            "t0_c",
-            "t_gen_initial_c",
-            "t_gen_max_c",
-        ):
-            setattr(self, k, a[k])
+        self.soc_min, self.soc_max = float(a["soc_min"]), float(a["soc_max"])
+        self.soc_initial = float(a["soc_initial"])
+        self.soc_final_min, self.soc_final_max = (
+            float(a["soc_final_min"]),
+            float(a["soc_final_max"]),
+        )
+        self.t0_c, self.t_gen_max_c = float(a["t0_c"]), float(a["t_gen_max_c"])
+        self.t_gen_initial_c = float(a["t_gen_initial_c"])
         self.cost_unit = cost_unit
         self.optimal_cost = a.get("optimal_cost")
         _check_window(self)

@@ -396,15 +396,19 @@ def p_batt_bounds(soc, t_c, p_req, dt, bp, gp, lo_v, lo_c, hi_v, hi_c):
 
 
 # --- grids -------------------------------------------------------------------------------
+@nb.njit(cache=True, inline="always")
+def _put_battery(b, n, out, reason):
+    out[0, n] = b.soc_next
+    out[1, n] = b.i_batt_a
+    out[2, n] = b.i_cell_a
+    reason[n] = b.reason
+
+
 @nb.njit(cache=True)
 def battery_grid(soc, p_batt, dt, bp, out, reason):
     """:func:`battery_elem` over flat arrays; ``out`` [3, n] = SOC', I_batt, I_cell."""
     for n in range(soc.size):
-        b = battery_elem(soc[n], p_batt[n], dt, bp)
-        out[0, n] = b.soc_next
-        out[1, n] = b.i_batt_a
-        out[2, n] = b.i_cell_a
-        reason[n] = b.reason
+        _put_battery(battery_elem(soc[n], p_batt[n], dt, bp), n, out, reason)
 
 
 @nb.njit(cache=True)
@@ -415,10 +419,7 @@ def battery_core_grid(soc, ocv, r0, p_batt, dt, q_c, n_par, i_cell_min, i_cell_m
     for n in range(soc.size):
         b = battery_core(soc[n], ocv[n], r0[n], p_batt[n], dt, q_c, n_par, i_cell_min,
                          i_cell_max, soc_min, soc_max)  # fmt: skip
-        out[0, n] = b.soc_next
-        out[1, n] = b.i_batt_a
-        out[2, n] = b.i_cell_a
-        reason[n] = b.reason
+        _put_battery(b, n, out, reason)
 
 
 @nb.njit(cache=True)
