@@ -46,12 +46,14 @@ class ActionMap(NamedTuple):
 
     def p_gen(self, action):
         """Genset power command [W] of an action (scalar or array)."""
-        action = np.asarray(action, dtype=np.float64)
+        if not isinstance(action, float):
+            action = np.asarray(action, dtype=np.float64)
         return self.p_gen_min_w + 0.5 * (action + 1.0) * (self.p_gen_max_w - self.p_gen_min_w)
 
     def action(self, p_gen_w):
         """The action that commands ``p_gen_w`` (unclipped: beyond [−1, 1] outside the range)."""
-        p_gen_w = np.asarray(p_gen_w, dtype=np.float64)
+        if not isinstance(p_gen_w, float):
+            p_gen_w = np.asarray(p_gen_w, dtype=np.float64)
         return 2.0 * (p_gen_w - self.p_gen_min_w) / (self.p_gen_max_w - self.p_gen_min_w) - 1.0
 
     def p_batt(self, action, p_req_w):

@@ -153,6 +153,7 @@ class EnvCore:
             t_obs_span_k=pt.t_gen_max_c + T_GEN_MARGIN_K - t_lo,
         )  # fmt: skip
         self.kernel_params = pt.kernel_params
+        self._packed = (*pt.kernel_params.packed(), tuple(self.ep))
         self.action_map: ActionMap = pt.action_map
         self.n_obs = 2 + self.mobs_all.shape[1]
         low = np.zeros(self.n_obs, np.float32)
@@ -176,9 +177,9 @@ class EnvCore:
 
     def step(self, st, p_batt_cmd, skip, out, obs) -> None:
         """Advance the rows of ``st`` not in ``skip`` with the battery power commands [W]."""
-        kp = self.kernel_params
-        step_batch(st, p_batt_cmd, skip, self.p_req_all, self.mobs_all, kp.battery, kp.genset,
-                   self.ep, self.cs, self.cum_tab, out, obs)  # fmt: skip
+        bp_t, gp_t, ep_t = self._packed
+        step_batch(st, p_batt_cmd, skip, self.p_req_all, self.mobs_all, bp_t, gp_t, ep_t,
+                   self.cs, self.cum_tab, out, obs)  # fmt: skip
 
     def observe(self, st, obs) -> None:
-        observe_batch(st, self.mobs_all, self.ep, obs)
+        observe_batch(st, self.mobs_all, self._packed[2], obs)

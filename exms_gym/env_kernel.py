@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from exms_gym.kernels import p_batt_bounds, step_elem
+from exms_gym.kernels import BatteryParams, GensetParams, p_batt_bounds, step_elem
 from exms_gym.soc_correction import ocv_integral_elem
 
 __all__ = [
@@ -110,9 +110,17 @@ def _nearest_feasible(pb_cmd, lo_v, lo_c, hi_v, hi_c):
 
 
 @nb.njit(cache=True)
-def step_batch(st, p_batt_cmd, skip, p_req_all, mobs_all, bp, gp, ep, cs, cum_tab, out, obs):
+def step_batch(st, p_batt_cmd, skip, p_req_all, mobs_all, bp_t, gp_t, ep_t, cs, cum_tab, out, obs):
     """Advance every row of ``st`` not in ``skip`` by one step with the battery power
-    command ``p_batt_cmd`` [W] (see the module docstring for the layouts)."""
+    command ``p_batt_cmd`` [W] (see the module docstring for the layouts).
+
+    The parameters come as plain tuples of :class:`~exms_gym.kernels.BatteryParams`,
+    :class:`~exms_gym.kernels.GensetParams` and :class:`EnvParams` (``tuple(p)``): numba
+    types them at the call several times faster than named ones, which a single
+    environment pays every step; their names are restored here."""
+    bp = BatteryParams(*bp_t)
+    gp = GensetParams(*gp_t)
+    ep = EnvParams(*ep_t)
     lo_v = np.empty(4)
     hi_v = np.empty(3)
     lo_c = np.empty(4, np.int64)
@@ -196,7 +204,8 @@ def _observe(st, e, mobs_all, ep, obs, n_mobs):
 
 
 @nb.njit(cache=True)
-def observe_batch(st, mobs_all, ep, obs):
-    """Write the observation of every row of ``st``."""
+def observe_batch(st, mobs_all, ep_t, obs):
+    """Write the observation of every row of ``st`` (``ep_t``: ``tuple(EnvParams)``)."""
+    ep = EnvParams(*ep_t)
     for e in range(st.shape[0]):
         _observe(st, e, mobs_all, ep, obs, mobs_all.shape[1])

@@ -59,6 +59,7 @@ __all__ = [
     "soc_step",
     "step_elem",
     "step_grid",
+    "step_packed",
     "t_gen_reason",
     "t_gen_step",
     "thermal_core_grid",
@@ -337,6 +338,14 @@ def step_elem(soc, t_c, p_batt, p_req, dt, bp, gp):
     return StepOut(b.soc_next, g.t_gen_next_c, p_gen, brake, g.cost, g.fuel_kg_s,
                    g.x_dest_genset_w, g.x_heat_genset_w, g.p_loss_gen_w, g.speed_eng_rpm,
                    g.torque_eng_nm, b.i_batt_a, b.i_cell_a, reason)  # fmt: skip
+
+
+@nb.njit(cache=True)
+def step_packed(soc, t_c, p_batt, p_req, dt, bp_t, gp_t):
+    """:func:`step_elem` with the parameters as plain tuples (``tuple(bp)``,
+    ``tuple(gp)``): numba types a plain tuple at the call several times faster than a
+    named one, which matters for one point at a time; the names are restored inside."""
+    return step_elem(soc, t_c, p_batt, p_req, dt, BatteryParams(*bp_t), GensetParams(*gp_t))
 
 
 @nb.njit(cache=True)

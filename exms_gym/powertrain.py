@@ -47,6 +47,12 @@ class KernelParams(NamedTuple):
     battery: K.BatteryParams
     genset: K.GensetParams
 
+    def packed(self) -> tuple[tuple, tuple]:
+        """The two structures as plain tuples, for the kernels called one point (or one
+        environment step) at a time, which rebuild the names inside (see
+        :func:`exms_gym.kernels.step_packed`)."""
+        return tuple(self.battery), tuple(self.genset)
+
 
 _N_SOC_TABLE = 2001
 
@@ -179,6 +185,7 @@ class Powertrain:
             p_gen_rated_w=float(self.p_gen_rated_w),
         )  # fmt: skip
         self._kernel_params = KernelParams(battery, genset)
+        self._packed = self._kernel_params.packed()
 
     @property
     def action_map(self) -> ActionMap:
@@ -261,9 +268,9 @@ class Powertrain:
     def step_scalar(
         self, soc: float, t_gen_c: float, p_batt_w: float, p_req_w: float, dt_s: float = 1.0
     ) -> K.StepOut:
-        """:meth:`step` for one point, compiled (:func:`exms_gym.kernels.step_elem`)."""
-        kp = self._kernel_params
-        return K.step_elem(soc, t_gen_c, p_batt_w, p_req_w, dt_s, kp.battery, kp.genset)
+        """:meth:`step` for one point, compiled (:func:`exms_gym.kernels.step_packed`)."""
+        bp_t, gp_t = self._packed
+        return K.step_packed(soc, t_gen_c, p_batt_w, p_req_w, dt_s, bp_t, gp_t)
 
     def exergy_terms(self, soc, t_gen_c, p_gen_w, i_batt_a, speed_eng_rpm, t_batt_c=None):
         """Every exergy term of engine, generator and battery at the given points.
