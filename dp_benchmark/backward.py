@@ -39,6 +39,7 @@ from dp_benchmark.problem import StageModel
 from dp_benchmark.tables import SocTables, TempTables, temp_tables
 
 __all__ = [
+    "KERNELS",
     "PARALLEL_MIN_EVALUATIONS",
     "ROW_BLOCK",
     "BackwardPass",
@@ -48,6 +49,7 @@ __all__ = [
 ]
 
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
+KERNELS = ("numba", "fused", "numpy")  # the stage kernels backward_pass can run
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
 # stage's tables are built on another thread meanwhile.
@@ -107,21 +109,27 @@ def backward_pass(
         slope_t: the T_gen penalty's slope per kelvin past a row's feasible range.
         progress: show a progress bar with stages per second and the time left.
         store_policy: keep the uint16 policy of every stage.
-        kernel: ``"numba"`` (fused parallel stencil kernel) or ``"numpy"``.
+        kernel: ``"numba"`` (fused parallel stencil kernel where every next temperature
+            is within one cell, else ``"fused"``), ``"fused"`` (the fused parallel gather
+            kernel :func:`~dp_benchmark.kernels.stage_kernel` at every stage) or
+            ``"numpy"``.
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
 
     Raises:
+        ValueError: for a kernel not in :data:`KERNELS`.
         InfeasibleProblemError: at the first stage (from the end) whose whole box is
             infeasible.
     """
+    if kernel not in KERNELS:
+        raise ValueError(f"unknown kernel {kernel!r}; expected one of {', '.join(KERNELS)}")
     n, dt = model.n_stages, model.dt_s
     n_s, n_t, _ = axes.shape
     cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, np.float32)
     policy = np.zeros((n, n_s, n_t), np.uint16) if store_policy else None
     scratch_pol = None if store_policy else np.zeros((n_s, n_t), np.uint16)
     cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope)[:, None]
-    stage_fn = stage_kernel if kernel == "numba" else stage_numpy
+    stage_fn = stage_numpy if kernel == "numpy" else stage_kernel
     n_tp = padded_width(n_t)
     jp = np.zeros((n_s + 2, n_tp), np.float32)  # padded copy of J_{k+1} for the stencil kernel
     evaluations = 0

@@ -116,7 +116,9 @@ def solve(
         progress: show a progress bar with stages per second and the time left.
         store_policy: keep the uint16 policy of every stage (not needed by the forward
             pass, which re-minimizes; ``False`` saves 2 bytes per state and stage).
-        kernel: ``"numba"`` (fused parallel kernel) or ``"numpy"`` (plain vectorized).
+        kernel: ``"numba"`` (fused parallel kernel, the stencil form where it applies),
+            ``"fused"`` (the fused parallel gather kernel at every stage) or ``"numpy"``
+            (plain vectorized); see :func:`dp_benchmark.backward.backward_pass`.
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
     """
