@@ -1,16 +1,32 @@
-"""DP speed and memory: one paper-grid stage (numba kernel vs plain numpy, same process),
-and whole solves of the quick grid (and, with ``--paper``, the paper grid) on munson-slope.
+"""DP speed and memory, every ratio against a baseline doing the same work in the same process.
+
+1. One paper-grid stage on a band of SOC rows spread over the whole axis (evenly spaced
+   blocks, the same rows for every kernel): the stencil kernel against the plain fused
+   numba kernel ``stage_kernel`` on one thread and on all threads, and against
+   ``stage_numpy`` (single-threaded) on one thread; then the stencil kernel on the whole
+   stage, all threads, as a figure.
+2. Whole solves of the quick grid on munson-slope: the current kernel (``"numba"``) against
+   the same solve on the fused kernel (``"fused"``), with the relative difference of the
+   forward cost (the optimum must not move); with ``--paper``, one solve of the paper grid
+   (minutes, one run, no ratio).
+
+Every time is the best of three runs (:func:`benchmarks.timing.best_of`). Figures are
+printed, not asserted; the benchmark stops if two kernels did not do the same work.
 
 Run: ``python -m benchmarks.bench_dp [--paper] [--mission NAME] [--objective NAME]``.
-Figures are printed, not asserted.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+
+from benchmarks.timing import best_of, max_threads, rate, threads
+
+BAND_BLOCKS = 32  # blocks of the stage band, evenly spaced over the SOC axis
+BAND_BLOCK_ROWS = 16  # rows per block (a multiple of the stencil kernel's row block)
+REPEAT = 3
 
 
 def _model(mission: str, objective: str):
@@ -24,63 +40,159 @@ def _model(mission: str, objective: str):
     return pt, demand, PowertrainStageModel(pt, demand.p_req_w, demand.dt_s)
 
 
-def bench_stage(model, numpy_rows: int = 200) -> dict[str, float]:
-    """Evaluations per second of one paper-grid stage, numba kernel vs plain numpy."""
+def band_rows(n_rows: int, blocks: int = BAND_BLOCKS, size: int = BAND_BLOCK_ROWS) -> np.ndarray:
+    """``blocks`` blocks of ``size`` consecutive rows, evenly spaced from the first row to
+    the last (so the band sees the short rows near the SOC bounds and the long ones
+    in between in the grid's own proportion)."""
+    size = min(size, n_rows)
+    starts = np.unique(np.linspace(0, n_rows - size, blocks).round().astype(np.int64))
+    rows = np.unique(np.concatenate([np.arange(s, s + size) for s in starts]))
+    return rows.astype(np.int64)
+
+
+def _stage_inputs(model):
+    """One mid-mission paper-grid stage: random J_{k+1}, the SOC and T tables, the
+    clipped control ranges, the stencil coefficients and the padded J_{k+1}."""
     from dp_benchmark import kernels as K
-    from dp_benchmark.backward import ROW_BLOCK
     from dp_benchmark.grid import load_grid, make_axes
     from dp_benchmark.tables import soc_tables, temp_tables
 
     axes = make_axes(load_grid("paper"), model)
     st = soc_tables(model, axes)
-    k = model.n_stages // 2
-    tt = temp_tables(model, axes, k, model.dt_s)
+    tt = temp_tables(model, axes, model.n_stages // 2, model.dt_s)
     n_s, n_t, _ = axes.shape
-    rng = np.random.default_rng(0)
-    j = rng.uniform(0.0, 10.0, (n_s + 2, n_t)).astype(np.float32)
+    j = np.random.default_rng(0).uniform(0.0, 10.0, (n_s + 2, n_t)).astype(np.float32)
     j[n_s:] = K.BIG
     u_lo = np.maximum(st.u_lo, tt.u_first).astype(np.int32)
     u_hi = np.maximum(np.minimum(st.u_hi, tt.u_last), u_lo).astype(np.int32)
+    coef = K.stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, K.padded_width(n_t))
+    return axes, st, tt, j, u_lo, u_hi, coef, K.pad_cost_to_go(j)
+
+
+def bench_stage(model) -> dict:
+    """One paper-grid stage on the band: seconds and evaluations per kernel and threads."""
+    from dp_benchmark import kernels as K
+    from dp_benchmark.backward import ROW_BLOCK
+
+    axes, st, tt, j, u_lo, u_hi, coef, jp = _stage_inputs(model)
+    if coef is None:
+        raise RuntimeError("the mid-mission paper-grid stage has no stencil form")
+    n_s, n_t, _ = axes.shape
+    rows = band_rows(n_s)
+    nr = rows.size
+    s_idx = np.ascontiguousarray(st.s_idx[rows])
+    s_w = np.ascontiguousarray(st.s_w[rows])
+    lo, hi = np.ascontiguousarray(u_lo[rows]), np.ascontiguousarray(u_hi[rows])
+    tol = np.float32(0.0)
+    outs: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}
+
+    def runner(name: str):
+        out = np.empty((nr, n_t), np.float32)
+        pol = np.zeros((nr, n_t), np.uint16)
+
+        def run():
+            if name == "stencil":
+                ev = K.stage_kernel_stencil(j, s_idx, s_w, lo, hi, coef, 0, nr, 0, n_t, tol,
+                                            ROW_BLOCK, out, pol, jp)  # fmt: skip
+            else:
+                fn = K.stage_kernel if name == "fused" else K.stage_numpy
+                ev = fn(j, s_idx, s_w, lo, hi, tt.t_idx, tt.t_w, tt.t_cost, 0, nr, 0, n_t, tol,
+                        out, pol)  # fmt: skip
+            outs[name] = (out, pol, int(ev))
+
+        return run
+
+    res: dict = {"grid": axes.shape, "rows": nr, "n_soc": n_s}
+    res["threads"] = sorted({1, max_threads()})
+    for n_threads in res["threads"]:
+        with threads(n_threads):
+            for name in ("stencil", "fused", "numpy") if n_threads == 1 else ("stencil", "fused"):
+                run = runner(name)
+                run()  # compile or load the compiled kernel
+                res[name, n_threads] = best_of(run, REPEAT)
+    ev = {name: o[2] for name, o in outs.items()}
+    if len(set(ev.values())) != 1:
+        raise RuntimeError(f"the kernels did not do the same work on the band: {ev}")
+    res["evaluations"] = ev["stencil"]
+    ref = outs["fused"][0].astype(np.float64)
+    feas = ref < K.INFEASIBLE
+    res["max_rel_diff"] = {
+        name: float(np.max(np.abs(o[0][feas] - ref[feas]) / np.maximum(np.abs(ref[feas]), 1e-30),
+                           initial=0.0))
+        for name, o in outs.items() if name != "fused"
+    }  # fmt: skip
+    res["policy_diff"] = {
+        name: float(np.mean(o[1][feas] != outs["fused"][1][feas]))
+        for name, o in outs.items() if name != "fused"
+    }  # fmt: skip
+    width = np.maximum(u_hi - u_lo, 0)
+    res["controls_per_row"] = (float(width[rows].mean()), float(width.mean()))
+
+    # the whole stage, stencil kernel on all threads (a figure, no ratio)
     out = np.empty_like(j)
     pol = np.zeros((n_s, n_t), np.uint16)
-    coef = K.stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, K.padded_width(n_t))
-    tol = np.float32(0.0)
+    with threads(None) as used:
 
-    def numba_stage():
-        if coef is not None:
-            return K.stage_kernel_stencil(j, st.s_idx, st.s_w, u_lo, u_hi, coef, 0, n_s, 0, n_t,
-                                          tol, ROW_BLOCK, out, pol)  # fmt: skip
-        return K.stage_kernel(j, st.s_idx, st.s_w, u_lo, u_hi, tt.t_idx, tt.t_w, tt.t_cost,
-                              0, n_s, 0, n_t, tol, out, pol)  # fmt: skip
+        def full():
+            res["full_evaluations"] = int(K.stage_kernel_stencil(
+                j, st.s_idx, st.s_w, u_lo, u_hi, coef, 0, n_s, 0, n_t, tol, ROW_BLOCK, out, pol,
+                jp))  # fmt: skip
 
-    numba_stage()  # compile
-    t0 = time.perf_counter()
-    ev_nb = numba_stage()
-    dt_nb = time.perf_counter() - t0
-    rows = min(numpy_rows, n_s)
-    t0 = time.perf_counter()
-    ev_np = K.stage_numpy(j, st.s_idx, st.s_w, u_lo, u_hi, tt.t_idx, tt.t_w, tt.t_cost, 0, rows,
-                          0, n_t, tol, out.copy(), pol.copy())  # fmt: skip
-    dt_np = time.perf_counter() - t0
-    rate_nb, rate_np = ev_nb / dt_nb, ev_np / dt_np
-    return {"grid": axes.shape, "stage_s": dt_nb, "numba_eval_per_s": rate_nb,
-            "numpy_eval_per_s": rate_np, "ratio": rate_nb / rate_np,
-            "stencil": coef is not None}  # fmt: skip
+        full()
+        res["full_stage_s"] = best_of(full, REPEAT)
+        res["full_threads"] = used
+    return res
 
 
-def bench_solve(pt, demand, model, grid: str) -> dict[str, float]:
+def print_stage(s: dict) -> None:
+    ev = s["evaluations"]
+    band, whole = s["controls_per_row"]
+    print(f"paper-grid stage {s['grid']}, band of {s['rows']} of {s['n_soc']} SOC rows "
+          f"({BAND_BLOCKS} evenly spaced blocks; {band:.0f} feasible controls per row, whole "
+          f"grid {whole:.0f}), {ev:.3g} evaluations per kernel, best of {REPEAT}:")  # fmt: skip
+    for key in (k for k in s if isinstance(k, tuple)):
+        name, n = key
+        print(f"  {name:>8} {n} thread(s): {s[key] * 1e3:8.1f} ms  {rate(ev, s[key]):9.3g} eval/s")
+    for n in s["threads"]:
+        print(f"  speed-up stencil over fused, {n} thread(s): "
+              f"{s['fused', n] / s['stencil', n]:.2f}x")  # fmt: skip
+    print(f"  speed-up over numpy, 1 thread: stencil {s['numpy', 1] / s['stencil', 1]:.1f}x, "
+          f"fused {s['numpy', 1] / s['fused', 1]:.1f}x")  # fmt: skip
+    diffs = ", ".join(f"{k} {v:.1e} (policy differs at {s['policy_diff'][k]:.1%} of states)"
+                      for k, v in s["max_rel_diff"].items())  # fmt: skip
+    print(f"  largest relative difference of J_k against the fused kernel: {diffs}")
+    print(f"  whole stage, stencil, {s['full_threads']} thread(s): {s['full_stage_s']:.3f} s/stage "
+          f"({rate(s['full_evaluations'], s['full_stage_s']):.3g} eval/s)")  # fmt: skip
+
+
+def bench_solve(model, grid: str, kernel: str, repeat: int = REPEAT) -> dict:
+    """Whole solve of ``grid`` with ``kernel``: best wall and backward times of ``repeat``."""
     from dp_benchmark.grid import load_grid
-    from dp_benchmark.results import peak_rss_mb, simulate
     from dp_benchmark.solver import solve
 
-    t0 = time.perf_counter()
-    sol = solve(model, load_grid(grid), progress=True)
-    wall = time.perf_counter() - t0
-    traj = simulate(pt, demand, sol)
-    return {"grid": grid, "shape": sol.axes.shape, "wall_s": wall,
-            "backward_s": sol.backward_time_s, "eval_per_s": sol.evaluations_per_s,
-            "storage_mb": sol.storage_bytes / 1e6, "peak_rss_mb": peak_rss_mb(),
-            "fuel_kg": float(traj["fuel_g_s"].sum() / 1e3)}  # fmt: skip
+    runs: list[tuple[float, float, int, int]] = []
+    last: dict = {}
+
+    def run():
+        sol = solve(model, load_grid(grid), kernel=kernel)
+        runs.append((sol.backward_time_s, sol.forward_cost, sol.evaluations, sol.storage_bytes))
+        last["sol"] = sol
+
+    wall = best_of(run, repeat)
+    costs = {r[1] for r in runs}
+    if len(costs) != 1:
+        raise RuntimeError(f"repeated {kernel} solves disagree: forward costs {sorted(costs)}")
+    return {"grid": grid, "kernel": kernel, "shape": last["sol"].axes.shape, "wall_s": wall,
+            "backward_s": min(r[0] for r in runs), "forward_cost": runs[0][1],
+            "evaluations": runs[0][2], "storage_mb": runs[0][3] / 1e6, "sol": last["sol"],
+            "repeat": repeat}  # fmt: skip
+
+
+def print_solve(r: dict, label: str) -> None:
+    print(f"  {label} {r['kernel']:>5} {r['shape']}: wall {r['wall_s']:.2f} s, backward "
+          f"{r['backward_s']:.2f} s ({rate(r['evaluations'], r['backward_s']):.3g} eval/s), "
+          f"storage {r['storage_mb']:.0f} MB, forward cost {r['forward_cost']:.6g} "
+          f"(best of {r['repeat']})")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -89,21 +201,28 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--mission", default="munson-slope")
     p.add_argument("--objective", default="fuel")
     args = p.parse_args(argv if argv is not None else [])
-    from dp_benchmark.results import machine_name
+    from dp_benchmark.results import machine_name, peak_rss_mb, simulate
 
     print("machine:", machine_name())
     pt, demand, model = _model(args.mission, args.objective)
-    s = bench_stage(model)
-    print(f"paper-grid stage {s['grid']}: numba {s['numba_eval_per_s']:.3g} eval/s "
-          f"({s['stage_s']:.2f} s/stage, stencil={s['stencil']}), numpy "
-          f"{s['numpy_eval_per_s']:.3g} eval/s, ratio {s['ratio']:.1f}x")  # fmt: skip
-    grids = ["quick", "paper"] if args.paper else ["quick"]
-    for g in grids:
-        r = bench_solve(pt, demand, model, g)
-        print(f"{args.mission} {args.objective} {g} {r['shape']}: wall {r['wall_s']:.1f} s "
-              f"(backward {r['backward_s']:.1f} s, {r['eval_per_s']:.3g} eval/s), storage "
-              f"{r['storage_mb']:.0f} MB, peak RSS {r['peak_rss_mb']:.0f} MB, fuel "
-              f"{r['fuel_kg']:.3f} kg")  # fmt: skip
+    print_stage(bench_stage(model))
+
+    print(f"whole solves, {args.mission} {args.objective}, quick grid (the backward pass picks "
+          f"its threads by stage size, the same rule for both kernels):")  # fmt: skip
+    cur = bench_solve(model, "quick", "numba")
+    prev = bench_solve(model, "quick", "fused")
+    print_solve(cur, "current ")
+    print_solve(prev, "previous")
+    rel = abs(cur["forward_cost"] - prev["forward_cost"]) / max(abs(prev["forward_cost"]), 1e-30)
+    fuel = float(simulate(pt, demand, cur["sol"])["fuel_g_s"].sum() / 1e3)
+    print(f"  speed-up stencil over fused: wall {prev['wall_s'] / cur['wall_s']:.2f}x, backward "
+          f"{prev['backward_s'] / cur['backward_s']:.2f}x; forward cost relative difference "
+          f"{rel:.1e}; fuel {fuel:.3f} kg")  # fmt: skip
+    del cur, prev
+    if args.paper:
+        r = bench_solve(model, "paper", "numba", repeat=1)
+        print_solve(r, "paper   ")
+    print(f"  peak RSS {peak_rss_mb():.0f} MB")
 
 
 if __name__ == "__main__":
