@@ -1,0 +1,379 @@
+"""Fault injection: does some test fail when a law of the model is broken on purpose?
+
+Every entry of :data:`FAULTS` breaks one law (a loss scaled by 10 %, a sign flipped, a
+term dropped from a balance) by replacing one attribute, ``"module:Name.attribute"``,
+with ``patch(original)``; ``tests`` lists the test files that should notice. For each
+fault a fresh pytest process runs those files with the fault applied before collection
+(this module is also the pytest plugin that applies it, chosen by ``EXMS_MUTANT``), in a
+cache directory of its own, so that no genset map built by the unbroken model is reused.
+A fault survives when every test still passes; the run fails if one does, or if the
+unbroken model does not pass the same files first. Usage::
+
+    python -m tests.mutants                 # every fault, two at a time
+    python -m tests.mutants --list          # the faults and their test files
+    python -m tests.mutants motor-iron-loss-x1.1 battery-r0-x1.1 --jobs 1
+
+To cover a new law, add a :class:`Fault` with a target, a patch (the helpers below build
+the usual ones) and the test files that check that law; patch the name where the code
+reads it (a function imported into another module is read there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import importlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ENV_FAULT = "EXMS_MUTANT"
+ENV_REPORT = "EXMS_MUTANT_REPORT"
+ROOT = Path(__file__).resolve().parents[1]
+
+Patch = Callable[[Any], Any]
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One injected fault: replace ``target`` by ``patch(original)``; ``tests`` should fail."""
+
+    name: str
+    target: str  # "package.module:Name.attribute"
+    patch: Patch
+    tests: tuple[str, ...]
+    law: str  # the law it breaks, in a few words
+
+
+# --- patch builders ---------------------------------------------------------------------------
+def scale_result(factor: float, item: int | str | None = None) -> Patch:
+    """Multiply a function's result (or its tuple element / dict entry ``item``) by ``factor``."""
+
+    def patch(original: Callable) -> Callable:
+        @functools.wraps(original)
+        def wrapper(*args, **kwargs):
+            out = original(*args, **kwargs)
+            if item is None:
+                return out * factor
+            if isinstance(out, dict):
+                return {**out, item: out[item] * factor}
+            parts = list(out)
+            parts[item] = parts[item] * factor
+            return type(out)(parts)
+
+        return wrapper
+
+    return patch
+
+
+def scale_property(factor: float) -> Patch:
+    def patch(original: property) -> property:
+        return property(lambda self: original.fget(self) * factor, doc=original.__doc__)
+
+    return patch
+
+
+def scale_constant(factor: float) -> Patch:
+    return lambda original: original * factor
+
+
+def scale_after_init(attribute: str, factor: float) -> Patch:
+    """Wrap ``__init__`` so that the instance attribute ``attribute`` comes out scaled."""
+
+    def patch(original: Callable) -> Callable:
+        @functools.wraps(original)
+        def init(self, *args, **kwargs):
+            original(self, *args, **kwargs)
+            setattr(self, attribute, getattr(self, attribute) * factor)
+
+        return init
+
+    return patch
+
+
+def rewrite_result(edit: Callable[[Any, tuple, dict], Any]) -> Patch:
+    """Replace a method's result ``out`` by ``edit(out, args, kwargs)``."""
+
+    def patch(original: Callable) -> Callable:
+        @functools.wraps(original)
+        def wrapper(*args, **kwargs):
+            return edit(original(*args, **kwargs), args, kwargs)
+
+        return wrapper
+
+    return patch
+
+
+def rewrite_arguments(edit: Callable[[tuple, dict], tuple[tuple, dict]]) -> Patch:
+    """Call the original with the arguments ``edit(args, kwargs)`` returns."""
+
+    def patch(original: Callable) -> Callable:
+        @functools.wraps(original)
+        def wrapper(*args, **kwargs):
+            a, kw = edit(args, kwargs)
+            return original(*a, **kw)
+
+        return wrapper
+
+    return patch
+
+
+# --- the edits of the less regular faults -----------------------------------------------------
+def _generator_dest_without_iron(out, args, kwargs):
+    gen, point = args[0], args[1]
+    t = np.asarray(args[2] if len(args) > 2 else kwargs["temp_k"], float)
+    dest = -gen.t0_k * (np.asarray(point.p_loss_w) - np.asarray(point.p_iron_w)) / t
+    return {**out, "x_dest_w": np.broadcast_to(dest, out["x_dest_w"].shape).copy()}
+
+
+def _genset_dest_without_generator(out, args, kwargs):
+    return dataclasses.replace(
+        out, x_dest_genset_w=out.x_dest_genset_w + out.gen_exergy["x_dest_w"]
+    )
+
+
+def _genset_engine_at_electrical_power(args, kwargs):
+    genset, gp, *rest = args
+    torque = np.asarray(gp.p_elec_w) / np.asarray(gp.speed_rad_s)
+    return (genset, dataclasses.replace(gp, torque_nm=torque), *rest), kwargs
+
+
+def _exhaust_water_doubled(out, args, kwargs):
+    from exms_gym.components.thermo import H2O
+
+    engine = args[0]
+    nu_i, _, nu_e = out
+    nu_e = nu_e.copy()
+    nu_e[..., H2O] += engine.fuel.y / 2.0
+    return nu_i, nu_e / nu_e.sum(axis=-1, keepdims=True), nu_e
+
+
+def _flow_exergy_without_chemical_part(out, args, kwargs):
+    env, f = args[0], np.asarray(args[2], float)
+    safe = np.where(f > 0.0, f, 1.0)
+    chemical = np.sum(np.where(f > 0.0, f * np.log(safe / env.mole_fractions), 0.0), axis=-1)
+    return out - 8.314462618 * env.t0_k * chemical
+
+
+def _fuel_factor_misprint(original: property) -> property:
+    # Eq. (12) read with x/y where it means y/x (the misprint the docstring names)
+    return property(lambda self: 1.04224 + 0.011925 * self.x / self.y - 0.042 / self.x)
+
+
+def _negate(key: str) -> Patch:
+    return rewrite_result(lambda out, a, kw: {**out, key: -out[key]})
+
+
+ENGINE = "exms_gym.components.engine"
+MOTOR = "exms_gym.components.motor"
+BATTERY = "exms_gym.components.battery"
+GENERATOR = "exms_gym.components.generator"
+GENSET = "exms_gym.components.genset"
+THERMO = "exms_gym.components.thermo"
+T_ENGINE = "tests/test_engine.py"
+T_MOTOR = "tests/test_motor.py"
+T_BATTERY = "tests/test_battery.py"
+T_GENERATOR = "tests/test_generator.py"
+T_GENSET = "tests/test_genset.py"
+T_MAPS = "tests/test_maps.py"
+T_THERMO = "tests/test_thermo.py"
+T_DP = ("tests/test_dp_solver.py", "tests/test_dp_enumeration.py")
+
+FAULTS: tuple[Fault, ...] = (
+    # traction motor
+    Fault("motor-iron-loss-x1.1", f"{MOTOR}:TractionMotor.losses_w", scale_result(1.1, 1),
+          (T_MOTOR,), "iron loss k_fe omega^1.5"),
+    Fault("motor-copper-loss-x1.1", f"{MOTOR}:TractionMotor.losses_w", scale_result(1.1, 0),
+          (T_MOTOR,), "copper loss k_cu tau^2"),
+    Fault("motor-friction-loss-x1.1", f"{MOTOR}:TractionMotor.losses_w", scale_result(1.1, 2),
+          (T_MOTOR,), "bearing and windage loss k_fr omega^2"),
+    Fault("motor-heat-flow-x1.1", f"{MOTOR}:TractionMotor.heat_flow_w", scale_result(1.1),
+          (T_MOTOR,), "motor heat transfer h (T0 - T)"),
+    Fault("motor-thermal-capacity-x1.1", f"{MOTOR}:TractionMotor.temperature_rate_k_per_s",
+          scale_result(1 / 1.1), (T_MOTOR,), "motor thermal capacity C"),
+    Fault("motor-heat-exergy-sign", f"{MOTOR}:TractionMotor.exergy", _negate("x_heat_w"),
+          (T_MOTOR,), "sign of the motor's heat exergy"),
+    # battery
+    Fault("battery-r0-x1.1", f"{BATTERY}:BatteryPack.r0_cell_ohm", scale_result(1.1),
+          (T_BATTERY,), "cell resistance R0(SOC)"),
+    Fault("battery-capacity-x1.1", f"{BATTERY}:BatteryPack.__init__",
+          scale_after_init("capacity_c", 1.1), (T_BATTERY,), "pack capacity Q_batt"),
+    Fault("battery-heat-flow-x1.1", f"{BATTERY}:BatteryPack.cell_heat_flow_w",
+          scale_result(1.1), (T_BATTERY,), "cell heat transfer h (T0 - T)"),
+    Fault("battery-heat-exergy-sign", f"{BATTERY}:BatteryPack.exergy", _negate("x_heat_w"),
+          (T_BATTERY,), "sign of the pack's heat exergy"),
+    Fault("battery-dest-x1.1", f"{BATTERY}:BatteryPack.exergy", scale_result(1.1, "x_dest_w"),
+          (T_BATTERY,), "pack exergy destruction T0 S_gen"),
+    # generator
+    Fault("generator-rotor-resistance-x1.1", f"{GENERATOR}:InductionGenerator.resistances_ohm",
+          scale_result(1.1, 1), (T_GENERATOR,), "rotor resistance R2"),
+    Fault("generator-heat-exergy-sign", f"{GENERATOR}:InductionGenerator.exergy",
+          _negate("x_heat_w"), (T_GENERATOR,), "sign of the generator's heat exergy"),
+    Fault("generator-dest-without-iron", f"{GENERATOR}:InductionGenerator.exergy",
+          rewrite_result(_generator_dest_without_iron), (T_GENERATOR,),
+          "iron loss in the generator's exergy destruction"),
+    Fault("generator-heat-transfer-x1.1", f"{GENERATOR}:InductionGenerator.__init__",
+          scale_after_init("h", 1.1), (T_GENERATOR,), "generator heat-transfer coefficient"),
+    Fault("generator-thermal-capacity-x1.1", f"{GENERATOR}:InductionGenerator.__init__",
+          scale_after_init("c_th", 1.1), (T_GENERATOR,), "generator thermal capacity"),
+    # engine and thermo
+    Fault("engine-wall-heat-x1.1", f"{ENGINE}:WOSCHNI_C", scale_constant(1.1), (T_ENGINE,),
+          "Woschni wall heat"),
+    Fault("engine-friction-x1.1", f"{ENGINE}:DieselEngine.friction_power_w", scale_result(1.1),
+          (T_ENGINE,), "FMEP friction power"),
+    Fault("engine-exhaust-water-doubled", f"{ENGINE}:DieselEngine._exhaust_moles",
+          rewrite_result(_exhaust_water_doubled), (T_ENGINE,), "exhaust composition"),
+    Fault("flow-exergy-without-chemical-part", f"{THERMO}:ReferenceEnvironment.flow_exergy_molar",
+          rewrite_result(_flow_exergy_without_chemical_part), (T_THERMO, T_ENGINE),
+          "chemical part of the stream exergy"),
+    Fault("fuel-exergy-factor-misprint", f"{THERMO}:Fuel.exergy_factor", _fuel_factor_misprint,
+          (T_THERMO, T_ENGINE), "Eq. (12) fuel exergy factor"),
+    Fault("fuel-exergy-factor-x1.01", f"{THERMO}:Fuel.exergy_factor", scale_property(1.01),
+          (T_THERMO, T_ENGINE), "Eq. (12) fuel exergy factor"),
+    # genset
+    Fault("genset-dest-without-generator", f"{GENSET}:Genset._combine",
+          rewrite_result(_genset_dest_without_generator), (T_GENSET, T_MAPS),
+          "generator's share of the genset's exergy destruction"),
+    Fault("genset-engine-at-electrical-power", f"{GENSET}:Genset._combine",
+          rewrite_arguments(_genset_engine_at_electrical_power), (T_GENSET, T_MAPS),
+          "P_eng = P_mech,gen (the generator's losses)"),
+    # DP solver
+    Fault("dp-forward-interpolation-flipped", "dp_benchmark.solver:interp_cost_to_go",
+          rewrite_arguments(lambda a, kw: ((a[0], a[1], 1.0 - a[2], a[3], 1.0 - a[4]), kw)),
+          T_DP, "bilinear weights of the cost-to-go in the forward pass"),
+)  # fmt: skip
+
+
+def fault(name: str) -> Fault:
+    for f in FAULTS:
+        if f.name == name:
+            return f
+    raise KeyError(f"no fault {name!r}; known: {', '.join(f.name for f in FAULTS)}")
+
+
+def apply(f: Fault) -> None:
+    """Replace ``f.target`` by ``f.patch(original)`` (for the rest of the process)."""
+    module_name, _, path = f.target.partition(":")
+    owner: Any = importlib.import_module(module_name)
+    *parents, attribute = path.split(".")
+    for name in parents:
+        owner = getattr(owner, name)
+    original = vars(owner)[attribute] if isinstance(owner, type) else getattr(owner, attribute)
+    setattr(owner, attribute, f.patch(original))
+
+
+# --- the pytest plugin (active in the child processes) ---------------------------------------
+def pytest_configure(config) -> None:
+    name = os.environ.get(ENV_FAULT)
+    if not name:
+        return
+    apply(fault(name))
+    # a broken law fails many examples: report the first, do not shrink it
+    from hypothesis import Phase, settings
+
+    settings.register_profile(
+        "mutant", derandomize=True, deadline=None, database=None,
+        phases=(Phase.explicit, Phase.reuse, Phase.generate),
+    )  # fmt: skip
+    settings.load_profile("mutant")
+
+
+_failures: list[str] = []
+
+
+def pytest_runtest_logreport(report) -> None:
+    if report.failed and os.environ.get(ENV_REPORT):
+        _failures.append(report.nodeid)
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    path = os.environ.get(ENV_REPORT)
+    if path:
+        Path(path).write_text(json.dumps({"failed": sorted(set(_failures))}))
+
+
+# --- the driver ---------------------------------------------------------------------------------
+@dataclass
+class Outcome:
+    fault: Fault
+    status: str  # "caught", "SURVIVED", "error"
+    failed: list[str]
+    seconds: float
+    tail: str = ""
+
+
+def run_pytest(files: tuple[str, ...], name: str | None, workdir: Path) -> tuple[int, list, str]:
+    env = dict(os.environ)
+    env.pop(ENV_FAULT, None)
+    if name:
+        env[ENV_FAULT] = name
+    env["EXMS_CACHE_DIR"] = str(workdir / "cache")
+    report = workdir / "report.json"
+    env[ENV_REPORT] = str(report)
+    cmd = [sys.executable, "-m", "pytest", "-q", "--no-header", "-p", "no:cacheprovider",
+           "-p", "tests.mutants", *files]  # fmt: skip
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    failed = json.loads(report.read_text())["failed"] if report.is_file() else []
+    return proc.returncode, failed, (proc.stdout + proc.stderr)[-3000:]
+
+
+def run_fault(f: Fault, base: Path) -> Outcome:
+    start = time.perf_counter()
+    workdir = Path(tempfile.mkdtemp(prefix=f"{f.name}-", dir=base))
+    rc, failed, tail = run_pytest(f.tests, f.name, workdir)
+    status = "caught" if rc == 1 and failed else ("SURVIVED" if rc == 0 else "error")
+    return Outcome(f, status, failed, time.perf_counter() - start, tail)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("faults", nargs="*", help="fault names (default: all)")
+    parser.add_argument("--jobs", type=int, default=2, help="faults run at once")
+    parser.add_argument("--list", action="store_true", help="list the faults and stop")
+    args = parser.parse_args(argv)
+    chosen = [fault(n) for n in args.faults] if args.faults else list(FAULTS)
+    if args.list:
+        for f in chosen:
+            print(f"{f.name:40s} {f.target}  [{', '.join(f.tests)}]  {f.law}")
+        return 0
+    start = time.perf_counter()
+    files = tuple(sorted({t for f in chosen for t in f.tests}))
+    with tempfile.TemporaryDirectory(prefix="exms-mutants-") as tmp:
+        base = Path(tmp)
+        rc, failed, tail = run_pytest(files, None, Path(tempfile.mkdtemp(dir=base)))
+        if rc != 0:
+            print(tail)
+            print(f"the unbroken model fails {len(failed)} test(s) of {files}: fix that first")
+            return 2
+        print(f"baseline: {len(files)} test files pass ({time.perf_counter() - start:.0f} s)")
+        with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
+            outcomes = list(pool.map(lambda f: run_fault(f, base), chosen))
+    width = max(len(o.fault.name) for o in outcomes)
+    for o in outcomes:
+        names = ", ".join(n.split("::", 1)[1] for n in o.failed[:4])
+        more = f" (+{len(o.failed) - 4})" if len(o.failed) > 4 else ""
+        print(f"{o.fault.name:{width}s}  {o.status:8s} {o.seconds:5.0f} s  "
+              f"{len(o.failed):3d} failing: {names}{more}")  # fmt: skip
+        if o.status == "error":
+            print(o.tail)
+    bad = [o for o in outcomes if o.status != "caught"]
+    total = time.perf_counter() - start
+    print(f"{len(outcomes) - len(bad)} of {len(outcomes)} faults caught in {total:.0f} s")
+    for o in bad:
+        print(f"  {o.status}: {o.fault.name} ({o.fault.law}; {o.fault.target})")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
