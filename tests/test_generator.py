@@ -73,8 +73,77 @@ def test_efficiency_in_unit_interval_and_peak(grid):
     pos = pt.feasible & (np.broadcast_to(p, pt.p_elec_w.shape) > 0)
     assert np.all((pt.efficiency[pos] > 0.0) & (pt.efficiency[pos] < 1.0))
     at_25c = np.broadcast_to(temp == 298.15, pt.feasible.shape) & pt.feasible
-    peak = pt.efficiency[at_25c].max()
-    assert 0.92 < peak < 0.97
+    # the circuit's peak at 25 °C: 93.643 % at 2,100 rpm near 180 kW (a 131 x 268 grid of
+    # speed and power gives 0.936431; this 14 x 28 grid 0.936430); +-3e-4 holds that
+    # figure against a 10 % change of R1, R2 or the friction, each of which moves it more
+    assert pt.efficiency[at_25c].max() == pytest.approx(0.93643, abs=3e-4)
+    at_130c = np.broadcast_to(temp == 403.15, pt.feasible.shape) & pt.feasible
+    assert pt.efficiency[at_130c].max() == pytest.approx(0.92382, abs=3e-4)  # warmer windings
+
+
+def _circuit_by_complex_numbers(cfg, speed, slip, temp):
+    """Appendix A's per-phase circuit at a slip, in complex arithmetic (Fig. 25, Eq. A2)."""
+    g = cfg.generator
+    f = g.poles / 2 * speed / (2 * np.pi) / (1.0 - slip)  # stator frequency at this slip
+    ratio = f / g.nominal_frequency_hz
+    v = g.nominal_line_voltage_v / np.sqrt(3.0) * ratio  # V/f constant
+    warm = 1.0 + g.copper_temp_coeff_per_k * (temp - cfg.reference.t0_k)
+    r1, r2 = g.r1_ohm * warm, g.r2_ohm * warm
+    z1 = r1 + 1j * g.x1_ohm * ratio
+    z2 = r2 / slip + 1j * g.x2_ohm * ratio
+    zm = 1.0 / (1.0 / g.rc_ohm + 1.0 / (1j * g.xm_ohm * ratio))
+    i1 = v / (z1 + zm * z2 / (zm + z2))
+    e1 = v - z1 * i1
+    i2 = e1 / z2
+    p_conv = -3.0 * np.abs(i2) ** 2 * r2 * (1.0 - slip) / slip
+    return {
+        "frequency_hz": f,
+        "v_phase_v": v,
+        "i1_a": np.abs(i1),
+        "i2_a": np.abs(i2),
+        "p_elec_w": -3.0 * np.real(v * np.conj(i1)),
+        "p_scl_w": 3.0 * r1 * np.abs(i1) ** 2,
+        "p_rcl_w": 3.0 * r2 * np.abs(i2) ** 2,
+        "p_iron_w": 3.0 * np.abs(e1) ** 2 / g.rc_ohm,
+        "p_fric_w": g.friction_coeff_nms * speed**2,
+        "p_mech_w": p_conv + g.friction_coeff_nms * speed**2,
+    }
+
+
+def test_solved_points_are_the_circuit_of_appendix_a(grid, cfg):
+    """The solver's closed forms in the rotor-frequency fraction against the circuit itself.
+
+    At each solved slip the complex circuit, built from the config's Table 2 values,
+    must give the same currents, voltage, frequency and powers, and so the requested
+    electrical power; and its energy balance P_mech - P_elec = losses closes on its own.
+    """
+    speed, _, temp, pt = grid
+    f = pt.feasible
+    w = np.broadcast_to(speed, f.shape)[f]
+    t = np.broadcast_to(temp, f.shape)[f]
+    ref = _circuit_by_complex_numbers(cfg, w, pt.slip[f], t)
+    for key, want in ref.items():
+        np.testing.assert_allclose(getattr(pt, key)[f], want, rtol=1e-9, atol=1e-6, err_msg=key)
+    losses = ref["p_scl_w"] + ref["p_rcl_w"] + ref["p_iron_w"] + ref["p_fric_w"]
+    np.testing.assert_allclose(ref["p_mech_w"] - ref["p_elec_w"], losses, rtol=1e-9)
+
+
+def test_operating_point_found_by_a_root_search_on_the_circuit(gen, cfg):
+    # 1,800 rpm, 150 kW, 25 °C: brentq on the complex circuit's P_elec(slip) between zero
+    # slip and -10 % (below breakdown) finds the slip, about -3.05 %, and efficiency 93.5 %
+    from scipy.optimize import brentq
+
+    w = 1800 * RPM
+
+    def excess(slip: float) -> float:
+        return float(_circuit_by_complex_numbers(cfg, w, slip, 298.15)["p_elec_w"]) - 150e3
+
+    slip = brentq(excess, -0.1, -1e-6, xtol=1e-15, rtol=1e-15)
+    ref = _circuit_by_complex_numbers(cfg, w, slip, 298.15)
+    pt = gen.at_electrical_power(w, 150e3, 298.15)
+    assert float(pt.slip) == pytest.approx(slip, rel=1e-9)
+    assert float(pt.efficiency) == pytest.approx(150e3 / float(ref["p_mech_w"]), rel=1e-9)
+    assert float(pt.efficiency) == pytest.approx(0.9352, abs=1e-4)
 
 
 def test_zero_output_still_draws_the_losses(gen):
@@ -165,15 +234,64 @@ def test_torque_below_friction_is_motoring_and_infeasible(gen):
     assert np.all(np.isfinite(pt.p_elec_w))
 
 
-def test_exergy_balance_closes_at_any_temperature(grid, gen):
+def _body_exergy_j(cfg, t_k):
+    """Thermal exergy of the generator's lumped mass: C ((T - T0) - T0 ln(T/T0))."""
+    t0, c = cfg.reference.t0_k, cfg.generator.thermal_capacity_j_per_k
+    return c * ((t_k - t0) - t0 * np.log(t_k / t0))
+
+
+def _independent_exergy(gen, cfg, pt, temp):
+    """Eq. (11)'s terms from the energy flows and a lumped-body entropy balance.
+
+    The losses are what the shaft gives and the terminals do not take, P_mech - P_elec
+    (not the sum of the circuit's loss terms); the heat h (T0 - T) crosses at the winding
+    temperature T (Carnot factor); C dT/dt / T = Q/T + S_gen gives the entropy generated
+    and X_dest = -T0 S_gen; the stored term is the rate of change of the body's thermal
+    exergy, a central difference along the model's dT/dt.
+    """
+    t0 = cfg.reference.t0_k
+    h, c = cfg.generator.heat_transfer_coeff_w_per_k, cfg.generator.thermal_capacity_j_per_k
+    loss = pt.p_mech_w - pt.p_elec_w
+    rate = gen.temperature_rate_k_per_s(temp, loss)
+    q = h * (t0 - temp)
+    dt = 1e-3 / np.maximum(np.abs(rate), 1e-3)
+    stored = (_body_exergy_j(cfg, temp + rate * dt) - _body_exergy_j(cfg, temp - rate * dt)) / (
+        2 * dt
+    )
+    return {
+        "x_shaft_w": pt.p_mech_w,
+        "x_work_w": -pt.p_elec_w,
+        "x_heat_w": (1.0 - t0 / temp) * q,
+        "x_dest_w": -t0 * (c * rate / temp - q / temp),
+        "x_stored_w": stored,
+    }
+
+
+def test_exergy_terms_match_an_entropy_balance(grid, gen, cfg):
     _, _, temp, pt = grid
     x = gen.exergy(pt, temp)
-    residual = x["x_shaft_w"] + x["x_work_w"] + x["x_heat_w"] + x["x_dest_w"] - x["x_stored_w"]
-    assert np.max(np.abs(residual) / pt.p_mech_w) < 1e-12
+    want = _independent_exergy(gen, cfg, pt, temp)
+    scale = np.max(pt.p_mech_w)
+    for key, ref in want.items():
+        ref = np.broadcast_to(ref, x[key].shape)
+        np.testing.assert_allclose(x[key], ref, rtol=1e-9, atol=1e-9 * scale, err_msg=key)
+    residual = sum(want[k] for k in ("x_shaft_w", "x_work_w", "x_heat_w", "x_dest_w"))
+    assert np.max(np.abs(residual - want["x_stored_w"])) < 1e-6 * scale
     assert np.all(x["x_dest_w"] < 0.0)
     assert np.all(x["x_heat_w"] <= 0.0)  # the winding is at or above T0: heat leaves
-    np.testing.assert_allclose(x["x_shaft_w"], pt.p_mech_w)
-    np.testing.assert_allclose(x["x_work_w"], -pt.p_elec_w)
+
+
+def test_exergy_at_a_hand_calculated_point(gen):
+    # 1,800 rpm, 150 kW, windings at 75 °C: the heat 54.64 (25 - 75) = -2732 W leaves at
+    # 348.15 K with exergy (1 - 298.15/348.15) (-2732) = -392.360 W; the rest of the loss
+    # warms the body, whose exergy then grows at (1 - T0/T) (P_loss - 2732 W)
+    pt = gen.at_electrical_power(1800 * RPM, 150e3, 348.15)
+    x = gen.exergy(pt, 348.15)
+    assert float(x["x_heat_w"]) == pytest.approx(-392.360, abs=1e-3)
+    loss = float(pt.p_mech_w - pt.p_elec_w)
+    assert float(x["x_dest_w"]) == pytest.approx(-298.15 / 348.15 * loss, rel=1e-9)
+    stored = (50.0 / 348.15) * (loss - 2732.0)  # (1 - T0/T) C dT/dt, C dT/dt = P_loss + Q
+    assert float(x["x_stored_w"]) == pytest.approx(stored, rel=1e-9)
 
 
 def test_exergy_balance_closes_at_steady_temperature(gen):
@@ -188,8 +306,11 @@ def test_exergy_balance_closes_at_steady_temperature(gen):
     np.testing.assert_allclose(gen.temperature_rate_k_per_s(temp, pt.p_loss_w), 0.0, atol=1e-9)
     x = gen.exergy(pt, temp)
     assert np.max(np.abs(x["x_stored_w"])) < 1e-4
-    residual = x["x_shaft_w"] + x["x_work_w"] + x["x_heat_w"] + x["x_dest_w"]
-    assert np.max(np.abs(residual)) < 1e-3
+    # in steady state every watt lost leaves as heat at T: its exergy (1 - T0/T) P_loss
+    # leaves with it, and (T0/T) P_loss is destroyed
+    loss, t0 = pt.p_mech_w - pt.p_elec_w, gen.t0_k
+    np.testing.assert_allclose(x["x_heat_w"], -(1.0 - t0 / temp) * loss, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(x["x_dest_w"], -(t0 / temp) * loss, rtol=1e-9)
 
 
 def test_largest_heat_exergy_below_t_max(gen):
@@ -197,18 +318,24 @@ def test_largest_heat_exergy_below_t_max(gen):
     pt = gen.at_electrical_power(1800 * RPM, 100e3, temp)
     x_heat = gen.exergy(pt, temp)["x_heat_w"]
     largest = np.abs(x_heat).max()
-    t0, tm, h = gen.t0_k, gen.t_max_k, gen.h
-    assert largest == pytest.approx((1 - t0 / tm) * h * (tm - t0), rel=1e-12)
-    assert largest == pytest.approx(1.5e3, rel=0.05)
+    # by hand: (1 - 298.15/403.15) x 54.64 W/K x 105 K = 1494.248 W (paper §4: 1.5 kW)
+    assert largest == pytest.approx(1494.248, abs=1e-3)
     assert np.all(np.diff(np.abs(x_heat)) > 0)
 
 
-def test_thermal_model(gen):
+def test_thermal_model(gen, cfg):
+    assert (cfg.generator.thermal_capacity_j_per_k, cfg.generator.heat_transfer_coeff_w_per_k) == (
+        29126.0,
+        54.64,
+    )
     assert float(gen.heat_flow_w(gen.t0_k)) == 0.0
-    assert float(gen.heat_flow_w(350.0)) < 0.0
-    rate = gen.temperature_rate_k_per_s(gen.t0_k, 5e3)
-    assert float(rate) == pytest.approx(5e3 / gen.c_th)
+    assert float(gen.heat_flow_w(350.0)) == pytest.approx(54.64 * (298.15 - 350.0), rel=1e-12)
+    # by hand: 5 kW into 29,126 J/K from T0: 0.171668 K/s; at 100 °C, 54.64 x 75 = 4098 W
+    # leave, so 902 W heat it: 0.0309689 K/s; the steady temperature is T0 + 5000/54.64
+    assert float(gen.temperature_rate_k_per_s(gen.t0_k, 5e3)) == pytest.approx(0.171668, rel=1e-5)
+    assert float(gen.temperature_rate_k_per_s(373.15, 5e3)) == pytest.approx(0.0309689, rel=1e-5)
     t_ss = gen.steady_temperature_k(5e3)
+    assert float(t_ss) == pytest.approx(298.15 + 91.5081, abs=1e-4)
     assert float(gen.temperature_rate_k_per_s(t_ss, 5e3)) == pytest.approx(0.0, abs=1e-12)
 
 
