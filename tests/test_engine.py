@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
+import gas_balances as gb
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -23,6 +24,7 @@ CSV_COLUMNS = [
     "x_comb_w", "x_fric_w", "x_others_w", "t_cyl_k", "p_cyl_bar", "lambda", "feasible",
 ]  # fmt: skip
 POWERS_W = np.arange(20e3, 255e3, 10e3)
+GAS = gb.Environment.from_config(CFG)
 
 
 @pytest.fixture(scope="module")
@@ -42,62 +44,85 @@ def _rated() -> EnginePoint:
     return ENGINE.evaluate(w, ENGINE.full_load_torque_nm(w))
 
 
-def test_first_law_closes_to_round_off(engine_map):
-    p = engine_map
-    scale = np.max(p.p_fuel_w)
-    assert np.max(np.abs(p.energy_residual_w())) <= 1e-12 * scale
-    # the exhaust enthalpy rise over the intake is what the exhaust temperature carries
-    w = p.speed_rpm * RPM_TO_RAD_S
-    _, t_im, n_air = ENGINE.air_path(w, p.p_fuel_w)
-    n_f = p.fuel_g_s * 1e-3 / ENGINE.fuel.molar_mass_kg_per_mol
-    nu_i, f_e, nu_e = ENGINE._exhaust_moles(p.lambda_)
-    np.testing.assert_allclose(n_f * nu_i.sum(axis=-1), n_air, rtol=1e-12)
-    f_i, t0 = ENGINE.env.mole_fractions, ENGINE.t0_k
-    h_e = (
-        n_f
-        * nu_e.sum(axis=-1)
-        * (th.mixture_enthalpy_molar(p.t_exh_k, f_e) - th.mixture_enthalpy_molar(t0, f_e))
+@pytest.fixture(scope="module")
+def streams(engine_map) -> gb.Streams:
+    """What crosses the boundary at every map point, from Cantera gas states."""
+    return gb.streams(GAS, ENGINE, engine_map)
+
+
+# Tolerances of the balances below: the model and Cantera evaluate the same NASA-7 data,
+# and T_exh comes from a Newton solve to 1e-9 K, so the balances agree to about 1e-11 of
+# the largest fuel power (measured 7e-12); 1e-10 leaves room for round-off only.
+BALANCE_RTOL = 1e-10
+
+
+def test_first_law_from_the_gas_states(engine_map, streams):
+    """Fuel and intake air in, exhaust, work, wall heat and friction out, by gas states."""
+    scale = np.max(engine_map.p_fuel_w)
+    residual = gb.first_law_residual_w(GAS, streams, engine_map)
+    assert np.max(np.abs(residual)) <= BALANCE_RTOL * scale
+    # the exhaust's enthalpy rise over the intake, from its state (composition, T_exh),
+    # is what the model books as the first-law residual
+    rise = gb.exhaust_enthalpy_rise_w(GAS, streams)
+    np.testing.assert_allclose(
+        rise, np.ravel(engine_map.h_exh_w), rtol=0, atol=BALANCE_RTOL * scale
     )
-    h_i = n_air * (th.mixture_enthalpy_molar(t_im, f_i) - th.mixture_enthalpy_molar(t0, f_i))
-    np.testing.assert_allclose(h_e - h_i, p.h_exh_w, rtol=1e-9, atol=1e-6 * scale)
-    # and the intake carries exactly its Table 1 exergy (reference composition: thermal only)
-    f_b = np.broadcast_to(f_i, w.shape + (5,))
-    np.testing.assert_allclose(p.x_intake_w, n_air * ENGINE.env.flow_exergy_molar(t_im, f_b))
 
 
-def test_exergy_balance_closes_to_round_off(engine_map):
+def test_exergy_destruction_is_t0_times_the_entropy_generated(engine_map, streams):
+    """Gouy-Stodola: X_comb + X_fric + X_others = -T0 S_gen, S_gen from the gas states.
+
+    X_others closes the model's balance by definition, so the sum of the destruction terms
+    is only as right as the transfer terms (fuel, intake, work, heat, exhaust); the entropy
+    balance from the states (see :mod:`gas_balances`) checks them all at once.
+    """
+    s_gen = gb.entropy_generation_w_per_k(GAS, streams, engine_map)
+    assert np.all(s_gen[np.ravel(engine_map.feasible)] > 0.0)
     scale = np.max(engine_map.x_fuel_w)
-    assert np.max(np.abs(engine_map.exergy_residual_w())) <= 1e-10 * scale
+    err = GAS.t0_k * s_gen + np.ravel(engine_map.x_dest_w)
+    assert np.max(np.abs(err)) <= BALANCE_RTOL * scale
 
 
-def test_exergy_terms_take_the_table_1_forms(engine_map):
+def test_exergy_terms_take_the_table_1_forms(engine_map, streams):
     p, env, fuel = engine_map, ENGINE.env, ENGINE.fuel
     t0 = ENGINE.t0_k
     np.testing.assert_allclose(p.x_work_w, -p.p_eng_w)
     np.testing.assert_allclose(p.x_heat_w, (1.0 - t0 / p.t_cyl_k) * -p.q_cyl_w)
-    n_f = p.fuel_g_s * 1e-3 / fuel.molar_mass_kg_per_mol
-    nu_i, f_e, nu_e = ENGINE._exhaust_moles(p.lambda_)
-    n_e = nu_e.sum(axis=-1)
-    np.testing.assert_allclose(
-        p.x_exh_w, -n_f * n_e * env.flow_exergy_molar(p.t_exh_k, f_e), rtol=1e-12
-    )
+    # the streams' exergy n (h - T0 s - sum x mu0) from Cantera states at T and P0
+    scale = np.max(p.x_fuel_w)
+    x_exh = -GAS.flow_exergy_w(streams.n_exh, streams.t_exh, streams.x_exh)
+    np.testing.assert_allclose(np.ravel(p.x_exh_w), x_exh, rtol=0, atol=BALANCE_RTOL * scale)
+    x_in = GAS.flow_exergy_w(streams.n_air, streams.t_air, streams.x_air)
+    np.testing.assert_allclose(np.ravel(p.x_intake_w), x_in, rtol=0, atol=BALANCE_RTOL * scale)
+    # X_fuel by Eq. (12), by hand: phi = 1.04224 + 0.011925 x 23/12 - 0.042/12 = 1.0615963
+    # (to 1e-5: phi's printed digits; the Table 1 misprint x/y would give 1.0517)
+    lhv_m_f = p.fuel_g_s * 1e-3 * CFG.engine.lhv_j_per_kg
+    np.testing.assert_allclose(p.x_fuel_w, 1.0615963 * lhv_m_f, rtol=1e-5)
+    np.testing.assert_allclose(lhv_m_f, p.p_fuel_w, rtol=1e-12)
     # X_comb: -(T0/T_cyl) x (Gibbs energy of fuel + trapped air - products at T_cyl, P_cyl),
     # here from mixture h and s, independently of the three-line form in the engine
-    t, pc = p.t_cyl_k, p.p_cyl_bar * 1e5
-    f_i = np.broadcast_to(env.mole_fractions, f_e.shape)
-    n_i = nu_i.sum(axis=-1)
-    g_air = n_i * (th.mixture_enthalpy_molar(t, f_i) - t * th.mixture_entropy_molar(t, pc, f_i))
-    g_exh = n_e * (th.mixture_enthalpy_molar(t, f_e) - t * th.mixture_entropy_molar(t, pc, f_e))
-    expected = -(t0 / t) * n_f * (fuel.gibbs_molar(t) + g_air - g_exh)
-    np.testing.assert_allclose(p.x_comb_w, expected, rtol=1e-9)
+    t, pc = np.ravel(p.t_cyl_k), np.ravel(p.p_cyl_bar) * 1e5
+    n_f = streams.n_fuel
+    g_air = streams.n_air * (
+        gb.enthalpy_molar(t, streams.x_air) - t * gb.entropy_molar(t, pc, streams.x_air)
+    )
+    g_exh = streams.n_exh * (
+        gb.enthalpy_molar(t, streams.x_exh) - t * gb.entropy_molar(t, pc, streams.x_exh)
+    )
+    expected = -(t0 / t) * (n_f * fuel.gibbs_molar(t) + g_air - g_exh)
+    np.testing.assert_allclose(np.ravel(p.x_comb_w), expected, rtol=1e-9)
+    assert env.t0_k == GAS.t0_k
 
 
 def test_rated_point_looks_like_a_heavy_duty_diesel():
     r = _rated()
     assert bool(r.feasible)
     assert float(r.p_eng_w) == pytest.approx(CFG.engine.rated_power_w, rel=1e-3)
-    assert 0.15 <= float(r.q_cyl_w / r.p_fuel_w) <= 0.35
-    assert 600.0 <= float(r.t_exh_k) <= 900.0
+    # the calibration's documented targets (module docstring): wall heat 18.6 % of the
+    # fuel power and exhaust 840 K at rated power; the margins are the documented digits
+    # (measured 18.627 %, 839.94 K); wall heat x1.1 gives 20.5 %
+    assert float(r.q_cyl_w / r.p_fuel_w) == pytest.approx(0.186, abs=1e-3)
+    assert float(r.t_exh_k) == pytest.approx(840.0, abs=1.0)
 
 
 def test_wall_heat_share_is_larger_at_idle_and_low_speed_than_at_rated():
@@ -109,18 +134,22 @@ def test_wall_heat_share_is_larger_at_idle_and_low_speed_than_at_rated():
     share_full = full.q_cyl_w / full.p_fuel_w
     assert np.all(np.diff(share_full) < 0.0)  # falls with speed along full load
     assert share_full[0] > 1.5 * share_rated
+    assert share_full[0] == pytest.approx(0.37, abs=5e-3)  # documented: 37 % at 800 rpm
 
 
 def test_lambda_on_the_full_load_curve_and_at_idle():
+    # documented: lambda 1.57..1.78 on the full-load curve, 24.6 at idle (to those digits)
     full = ENGINE.evaluate(W, ENGINE.full_load_torque_nm(W))
-    assert np.all((full.lambda_ >= 1.4) & (full.lambda_ <= 1.8))
+    assert full.lambda_.min() == pytest.approx(1.57, abs=5e-3)
+    assert full.lambda_.max() == pytest.approx(1.78, abs=5e-3)
     idle = ENGINE.evaluate(W[0], 0.0)
-    assert float(idle.lambda_) > 10.0
+    assert float(idle.lambda_) == pytest.approx(24.6, abs=0.05)
 
 
 def test_peak_brake_efficiency(engine_map):
+    # documented 43.4 % (measured 43.35 %, at 1,500 rpm on the full-load curve)
     eta = np.where(engine_map.feasible, engine_map.p_eng_w / engine_map.p_fuel_w, 0.0)
-    assert 0.40 <= eta.max() <= 0.45
+    assert eta.max() == pytest.approx(0.434, abs=1e-3)
 
 
 def test_destruction_and_outgoing_transfers_are_nonpositive(engine_map):
@@ -175,6 +204,11 @@ def test_engine_heat_exergy_exceeds_the_generators_largest(engine_map):
     f = engine_map.feasible
     assert f[0, 0] and engine_map.torque_nm[0, 0] == 0.0
     assert np.min(-engine_map.x_heat_w[f]) > 1.5e3
+    # documented: the smallest is 1.70 kW, at idle; X_others stays below -0.15 kW
+    # (measured -0.145 kW: the docstring rounds it)
+    assert np.min(-engine_map.x_heat_w[f]) == pytest.approx(1.70e3, abs=10.0)
+    assert np.argmin(-engine_map.x_heat_w[f]) == 0
+    assert np.max(engine_map.x_others_w[f]) == pytest.approx(-0.15e3, abs=10.0)
 
 
 def test_willans_fuel_and_fmep_friction_are_one_mechanism():
@@ -183,26 +217,40 @@ def test_willans_fuel_and_fmep_friction_are_one_mechanism():
     np.testing.assert_allclose(p.x_fric_w, -p.p_fric_w)
     e = np.array(CFG.engine.willans_efficiency)
     np.testing.assert_allclose(p.p_fuel_w, (p.p_eng_w + p.p_fric_w) / e, rtol=1e-12)
+    # the fit's targets, the Willans intercepts of the 261 kW map (the NNLS fit of C1, C2
+    # misses them by up to 1.1 kW, at 1500 rpm)
     np.testing.assert_allclose(p.p_fric_w, [7.0e3, 12.6e3, 16.1e3, 21.2e3], atol=1.2e3)
-    np.testing.assert_allclose(p.x_fuel_w, ENGINE.fuel.exergy_factor * p.p_fuel_w)
-    np.testing.assert_allclose(p.fuel_g_s * 1e-3 * CFG.engine.lhv_j_per_kg, p.p_fuel_w)
+    # by hand from the config: FMEP = 11.84 + 0.5092 omega kPa; V_d = 6 pi/4 0.125^2 0.136
+    # = 0.0100138 m^3; at 1200 rpm (125.664 rad/s) FMEP = 75.828 kPa and P_fric = 75,828 x
+    # 0.0100138 x 125.664/(4 pi) = 7593.3 W; at 2100 rpm 123.819 kPa, 21,698.3 W
+    np.testing.assert_allclose(ENGINE.fmep_pa(w[[0, 3]]), [75827.96, 123818.93], rtol=1e-7)
+    np.testing.assert_allclose(p.p_fric_w[[0, 3]], [7593.28, 21698.27], rtol=1e-6)
+    # idle, by hand: 800 rpm: FMEP 54.499 kPa, P_fric 3638.266 W, P_fuel = 3638.266/0.444 =
+    # 8194.3 W (the Willans slope is held below 1200 rpm); documented 8.2 kW, 3.6 kW
+    idle = ENGINE.evaluate(800 * RPM_TO_RAD_S, 0.0)
+    assert float(idle.p_fric_w) == pytest.approx(3638.266, rel=1e-6)
+    assert float(idle.p_fuel_w) == pytest.approx(3638.266 / 0.444, rel=1e-6)
 
 
 def test_exhaust_composition_balances_atoms():
     lam = np.array([1.2, 1.6, 25.0])
-    nu_i, f_e, nu_e = ENGINE._exhaust_moles(lam)
+    f_e = ENGINE.exhaust_mole_fractions(lam)
     np.testing.assert_allclose(f_e.sum(axis=-1), 1.0)
-    np.testing.assert_allclose(f_e, ENGINE.exhaust_mole_fractions(lam))
+    # per mole of fuel: lambda (x + y/4)/f_O2 moles of reference air in; atoms of C, H, O
+    # and the inert N2 and AR conserved, all the fuel's C and H burnt to CO2 and H2O
     x, y = ENGINE.fuel.x, ENGINE.fuel.y
-    carbon = nu_e[:, th.CO2] - nu_i[:, th.CO2]
-    hydrogen = 2 * (nu_e[:, th.H2O] - nu_i[:, th.H2O])
-    oxygen = (2 * nu_e[:, th.O2] + 2 * nu_e[:, th.CO2] + nu_e[:, th.H2O]) - (
-        2 * nu_i[:, th.O2] + 2 * nu_i[:, th.CO2] + nu_i[:, th.H2O]
-    )
-    np.testing.assert_allclose(carbon, x)
-    np.testing.assert_allclose(hydrogen, y)
-    np.testing.assert_allclose(oxygen, 0.0, atol=1e-9)
-    np.testing.assert_allclose(nu_e[:, th.O2] / nu_i[:, th.O2], 1.0 - 1.0 / lam)
+    f0 = GAS.x0
+    n_air = lam * (x + y / 4) / f0[th.O2]
+    air = n_air[:, None] * f0[None, :]
+    n_exh = n_air + y / 4  # lean: O2 consumed x + y/4, CO2 + H2O formed x + y/2
+    exh = f_e * n_exh[:, None]
+    np.testing.assert_allclose(exh[:, th.CO2] - air[:, th.CO2], x, rtol=1e-12)
+    np.testing.assert_allclose(2 * (exh[:, th.H2O] - air[:, th.H2O]), y, rtol=1e-12)
+    oxygen = lambda m: 2 * m[:, th.O2] + 2 * m[:, th.CO2] + m[:, th.H2O]  # noqa: E731
+    np.testing.assert_allclose(oxygen(exh), oxygen(air), rtol=1e-12)
+    for k in (th.N2, th.AR):
+        np.testing.assert_allclose(exh[:, k], air[:, k], rtol=1e-12)
+    np.testing.assert_allclose(exh[:, th.O2] / air[:, th.O2], 1.0 - 1.0 / lam, rtol=1e-12)
     with pytest.raises(ValueError, match="lambda > 1"):
         ENGINE.exhaust_mole_fractions(0.9)
 
@@ -234,8 +282,18 @@ def test_infeasible_points_are_flagged_and_finite():
         assert np.all(np.isfinite(getattr(p, f.name))), f.name
     np.testing.assert_allclose(p.speed_rpm, w / RPM_TO_RAD_S)  # the request is echoed
     np.testing.assert_allclose(p.torque_nm, tau)
-    assert np.max(np.abs(p.energy_residual_w())) < 1e-6
-    assert np.max(np.abs(p.exergy_residual_w())) < 1e-6
+    # the placeholders are the nearest feasible points, whose balances hold
+    s = gb.streams(GAS, ENGINE, p)
+    scale = float(np.max(p.p_fuel_w))
+    assert np.max(np.abs(gb.first_law_residual_w(GAS, s, p))) <= BALANCE_RTOL * scale
+    err = GAS.t0_k * gb.entropy_generation_w_per_k(GAS, s, p) + p.x_dest_w
+    assert np.max(np.abs(err)) <= BALANCE_RTOL * float(np.max(p.x_fuel_w))
+    nearest = ENGINE.evaluate(
+        np.array([800.0, 1500.0, 1500.0, 2100.0]) * RPM_TO_RAD_S,
+        np.array([500.0, 0.0, float(ENGINE.full_load_torque_nm(1500 * RPM_TO_RAD_S)), 500.0]),
+    )
+    np.testing.assert_allclose(p.p_fuel_w, nearest.p_fuel_w, rtol=1e-12)
+    np.testing.assert_allclose(p.x_dest_w, nearest.x_dest_w, rtol=1e-12)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
@@ -302,8 +360,10 @@ def test_balances_and_signs_hold_anywhere_in_the_envelope(rpm, load):
     w = rpm * RPM_TO_RAD_S
     p = ENGINE.evaluate(w, load * ENGINE.full_load_torque_nm(w))
     assert bool(p.feasible)
-    assert abs(float(p.energy_residual_w())) <= 1e-9 * float(p.p_fuel_w)
-    assert abs(float(p.exergy_residual_w())) <= 1e-9 * float(p.x_fuel_w)
+    s = gb.streams(GAS, ENGINE, p)
+    assert abs(float(gb.first_law_residual_w(GAS, s, p)[0])) <= 1e-9 * float(p.p_fuel_w)
+    s_gen = float(gb.entropy_generation_w_per_k(GAS, s, p)[0])
+    assert GAS.t0_k * s_gen == pytest.approx(-float(p.x_dest_w), rel=1e-9)
     for name in ("x_comb_w", "x_fric_w", "x_others_w", "x_heat_w", "x_exh_w"):
         assert float(getattr(p, name)) < 0.0, name
     assert float(p.lambda_) > 1.0 and float(p.t_exh_k) > ENGINE.t0_k

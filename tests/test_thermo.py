@@ -48,10 +48,14 @@ def test_mixture_entropy_matches_a_cantera_gas_state():
     assert th.mixture_cp_molar(1500.0, x) == pytest.approx(GAS.cp_mole / 1e3)
 
 
-def test_gibbs_is_h_minus_ts():
+def test_gibbs_matches_cantera_at_the_standard_pressure():
+    # g° = h - T s° with Cantera's own h and s (1 atm data moved to P° = 1 bar)
     g = th.gibbs_molar(T_GRID)
-    expected = th.enthalpy_molar(T_GRID) - T_GRID[:, None] * th.entropy_molar(T_GRID)
-    np.testing.assert_allclose(g, expected, rtol=1e-12)
+    shift = th.R_GAS * np.log(ct.one_atm / th.STANDARD_PRESSURE_PA)
+    for k, name in enumerate(th.SPECIES):
+        sp = GAS.species(name).thermo
+        want = np.array([sp.h(t) / 1e3 - t * (sp.s(t) / 1e3 + shift) for t in T_GRID])
+        np.testing.assert_allclose(g[:, k], want, rtol=1e-9, atol=1e-6)
 
 
 def test_branches_join_at_the_mid_temperature():
@@ -162,7 +166,8 @@ def test_fuel_exergy_factor_reads_eq_12_with_h_over_c():
 
 
 def test_fuel_enthalpy_is_consistent_with_the_lhv():
-    h = th.enthalpy_molar(ENV.t0_k)
+    h = {name: GAS.species(name).thermo.h(ENV.t0_k) / 1e3 for name in ("O2", "CO2", "H2O")}
+    h = np.array([0.0, h["O2"], h["CO2"], h["H2O"], 0.0])  # Cantera's, in SPECIES order
     released = (
         FUEL.enthalpy_t0_j_per_mol
         + FUEL.o2_per_fuel * h[th.O2]
