@@ -248,6 +248,9 @@ FAULTS: tuple[Fault, ...] = (
     Fault("genset-engine-at-electrical-power", f"{GENSET}:Genset._combine",
           rewrite_arguments(_genset_engine_at_electrical_power), (T_GENSET, T_MAPS),
           "P_eng = P_mech,gen (the generator's losses)"),
+    Fault("maps-line-on-the-wrong-cost", "exms_gym.maps:COST_COLUMN",
+          lambda c: {**c, "exergy_destruction": c["heat_exergy"]}, (T_MAPS,),
+          "each operating line minimizes its own objective"),
     # DP solver
     Fault("dp-forward-interpolation-flipped", "dp_benchmark.solver:interp_cost_to_go",
           rewrite_arguments(lambda a, kw: ((a[0], a[1], 1.0 - a[2], a[3], 1.0 - a[4]), kw)),
