@@ -1,13 +1,14 @@
 # Every target builds the virtual environment it needs, so that a fresh clone runs with
 #   make reproduce   (set-up, then the main job)
 #   make test        (set-up, then the tests)
+#   make mutants     (set-up, then the fault-injection check of the tests)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= reports/paper
 
-.PHONY: venv test reproduce bench lint format clean
+.PHONY: venv test mutants reproduce bench lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -19,6 +20,10 @@ venv: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# fault injection: every curated fault (tests/mutants.py) must make a test fail
+mutants: $(STAMP)
+	$(BIN)/python -m tests.mutants
 
 reproduce: $(STAMP)
 	$(BIN)/exms reproduce --out $(OUT)

@@ -171,6 +171,14 @@ def _fuel_factor_misprint(original: property) -> property:
     return property(lambda self: 1.04224 + 0.011925 * self.x / self.y - 0.042 / self.x)
 
 
+def _stage_cost_scaled(out, args, kwargs):
+    # the backward pass's stage costs x1.1 where feasible (big-M cells left alone)
+    from dp_benchmark.kernels import INFEASIBLE
+
+    cost = np.where(out.t_cost < INFEASIBLE, out.t_cost * np.float32(1.1), out.t_cost)
+    return dataclasses.replace(out, t_cost=cost.astype(np.float32))
+
+
 def _negate(key: str) -> Patch:
     return rewrite_result(lambda out, a, kw: {**out, key: -out[key]})
 
@@ -255,6 +263,10 @@ FAULTS: tuple[Fault, ...] = (
     Fault("dp-forward-interpolation-flipped", "dp_benchmark.solver:interp_cost_to_go",
           rewrite_arguments(lambda a, kw: ((a[0], a[1], 1.0 - a[2], a[3], 1.0 - a[4]), kw)),
           T_DP, "bilinear weights of the cost-to-go in the forward pass"),
+    Fault("dp-backward-stage-cost-x1.1", "dp_benchmark.solver:temp_tables",
+          rewrite_result(_stage_cost_scaled), T_DP, "the running cost in the Bellman step"),
+    Fault("dp-no-terminal-penalty", "dp_benchmark.solver:terminal_cost",
+          scale_result(0.0), T_DP, "the terminal SOC window in the cost-to-go"),
 )  # fmt: skip
 
 
@@ -339,6 +351,15 @@ def run_fault(f: Fault, base: Path) -> Outcome:
     return Outcome(f, status, failed, time.perf_counter() - start, tail)
 
 
+def _by_test(node_ids: list[str]) -> list[tuple[str, int]]:
+    """Failing tests as ``file::name`` with their parametrizations counted together."""
+    counts: dict[str, int] = {}
+    for node in node_ids:
+        key = node.split("[", 1)[0].removeprefix("tests/")
+        counts[key] = counts.get(key, 0) + 1
+    return sorted(counts.items())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("faults", nargs="*", help="fault names (default: all)")
@@ -362,12 +383,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"baseline: {len(files)} test files pass ({time.perf_counter() - start:.0f} s)")
         with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
             outcomes = list(pool.map(lambda f: run_fault(f, base), chosen))
-    width = max(len(o.fault.name) for o in outcomes)
     for o in outcomes:
-        names = ", ".join(n.split("::", 1)[1] for n in o.failed[:4])
-        more = f" (+{len(o.failed) - 4})" if len(o.failed) > 4 else ""
-        print(f"{o.fault.name:{width}s}  {o.status:8s} {o.seconds:5.0f} s  "
-              f"{len(o.failed):3d} failing: {names}{more}")  # fmt: skip
+        print(f"{o.fault.name}: {o.status}, {o.seconds:.0f} s ({o.fault.target})")
+        for test, count in _by_test(o.failed):
+            print(f"    {test}" + (f" x{count}" if count > 1 else ""))
         if o.status == "error":
             print(o.tail)
     bad = [o for o in outcomes if o.status != "caught"]

@@ -92,11 +92,44 @@ def test_dp_equals_exhaustive_enumeration(seed, kernel):
 
 
 def test_dp_detects_a_cheaper_path_than_greedy():
-    # the DP must beat the stage-by-stage greedy choice when that one exists
+    """The DP beats the myopic policy that a stage-by-stage choice gives.
+
+    Greedy: at each stage the control of least running cost among those that keep the
+    terminal window reachable (checked by enumerating the remaining stages), so that it
+    is a feasible policy; on this problem it costs 6.43 against the optimum 5.43. The DP
+    must find the enumerated optimum and so be cheaper than greedy.
+    """
     m = OnGridModel(n_stages=5, seed=3)
-    sol = solve(m, _axes(m))
+
+    def step(k, soc, t, ui):
+        s = m.soc_side(soc, m.u[ui])
+        g = m.temp_side(k, t, m.u[ui])
+        ok = s.reason == 0 and g.reason == 0
+        return ok, float(s.soc_next), float(g.t_next_c), float(g.cost)
+
+    def completes(k, soc, t):
+        if k == m.n_stages:
+            return m.soc_final_min <= soc <= m.soc_final_max
+        for ui in range(m.u.size):
+            ok, s2, t2, _ = step(k, soc, t, ui)
+            if ok and completes(k + 1, s2, t2):
+                return True
+        return False
+
+    soc, t, greedy = m.soc_initial, m.t_gen_initial_c, 0.0
+    for k in range(m.n_stages):
+        options = []
+        for ui in range(m.u.size):
+            ok, s2, t2, c = step(k, soc, t, ui)
+            if ok and completes(k + 1, s2, t2):
+                options.append((c, ui, s2, t2))
+        c, _, soc, t = min(options)
+        greedy += c
+    assert m.soc_final_min <= soc <= m.soc_final_max
     cost, _ = _enumerate(m)
-    assert sol.forward_cost <= cost + 1e-12
+    sol = solve(m, _axes(m))
+    assert sol.forward_cost == pytest.approx(cost, rel=1e-9)
+    assert greedy - sol.forward_cost > 0.5
 
 
 def _kernel_inputs(seed: int = 0):
