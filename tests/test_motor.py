@@ -75,14 +75,27 @@ def test_losses_and_efficiency_at_hand_calculated_points() -> None:
     assert float(idle.efficiency) == 0.0
 
 
-def test_efficiency_relations_of_eq2_hold_over_the_envelope() -> None:
+def test_eq2_over_the_envelope_from_the_config_loss_formula() -> None:
+    # the hand formula of the points above, with the config's coefficients, on the grid
+    m = CFG.motor
     w, tau = _grid()
+    loss = (
+        m.copper_loss_w_per_nm2 * tau**2
+        + m.iron_loss_w_per_rad_s_1p5 * w**1.5
+        + m.friction_loss_w_per_rad2_s2 * w**2
+    )
+    p_mech = w * tau
     pt = MOT.operate(w, tau)
-    motoring, braking = pt.p_mech_w > 0, pt.p_mech_w < 0
-    assert np.allclose(pt.p_elec_w[motoring], pt.p_mech_w[motoring] / pt.efficiency[motoring])
-    assert np.allclose(pt.p_elec_w[braking], pt.p_mech_w[braking] * pt.efficiency[braking])
-    assert np.all(pt.efficiency <= 1.0)
-    assert np.all(pt.efficiency[motoring] > 0.0)
+    np.testing.assert_allclose(pt.p_loss_w, np.broadcast_to(loss, tau.shape), rtol=1e-12)
+    np.testing.assert_allclose(pt.p_elec_w, p_mech + loss, rtol=1e-12, atol=1e-9)
+    motoring, braking = p_mech > 0, p_mech < 0
+    loss = np.broadcast_to(loss, tau.shape)
+    eta_m = p_mech[motoring] / (p_mech[motoring] + loss[motoring])
+    eta_b = (np.abs(p_mech[braking]) - loss[braking]) / np.abs(p_mech[braking])
+    np.testing.assert_allclose(pt.efficiency[motoring], eta_m, rtol=1e-12)
+    np.testing.assert_allclose(pt.efficiency[braking], eta_b, rtol=1e-12)
+    assert np.all(pt.efficiency[p_mech == 0] == 0.0)
+    assert np.all(pt.efficiency <= 1.0) and np.all(pt.efficiency[motoring] > 0.0)
 
 
 def test_peak_efficiency_is_the_loss_models_and_lies_on_the_power_envelope() -> None:
