@@ -35,7 +35,9 @@ from exms_gym.objectives import COST_COLUMN, OBJECTIVES, check_objective
 _MODEL_SOURCES = (
     "components/thermo.py",
     "components/engine.py",
+    "components/engine_cycle.py",
     "components/generator.py",
+    "components/induction_circuit.py",
     "components/genset.py",
     "maps.py",
 )

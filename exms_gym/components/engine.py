@@ -35,50 +35,18 @@ turbocharger's drive, normalised by its largest value on the full-load curve, L 
 
 The intake air is the reference environment's composition (humid, inert rest as AR).
 
-3. In-cylinder state: an air-standard Seiliger cycle per operating point (Wahlström &
-Eriksson, Proc. IMechE D 225(7), 2011, §3.3), resolved over the closed part of the
-cycle, BDC -> TDC -> BDC, on ``n_crank`` crank angles clustered at TDC:
+3. In-cylinder state (:mod:`.engine_cycle`): an air-standard Seiliger cycle per operating
+point, resolved over the closed part of the cycle on ``n_crank`` crank angles clustered
+at TDC, with Woschni's wall heat integrated over it: Q_cyl, the net wall heat (W, > 0
+leaving the gas).
 
-    V(theta) = V_c + V_d1/2 (R_l + 1 - cos theta - sqrt(R_l^2 - sin^2 theta)),
-               V_c = V_d1/(r_c - 1), R_l = 2 l/S            slider-crank volume
-    compression  p V^n_c = const from (p_im, T_ivc) at BDC,
-                 T_ivc = p_im V_max/(n_tr R) (trapped fresh charge n_tr, warmed by
-                 residuals and walls so that it fills the cylinder)
-    at TDC       u(T_2v) = u(T_2) + x_cv q_f/n_tr           constant-volume heat release
-    after TDC    h(T_3) = h(T_2v) + (1 - x_cv) q_f/n_tr     constant-pressure heat release,
-                 while V < V_3 = V_c T_3/T_2v
-    expansion    p V^n_e = const to BDC
-
-with q_f the fuel energy per cylinder and cycle and u, h of the trapped air from the
-Cantera species data (:mod:`.thermo`). Wall heat from Woschni's correlation with its
-combustion term (Woschni 1967; Heywood, *Internal Combustion Engine Fundamentals*, 2nd
-ed., §12.4), in kPa, K, m/s:
-
-    h_c = k_W 3.26 B^-0.2 p^0.8 T^-0.55 w^0.8,
-    w = 2.28 S_p + C_2 (V_d1 T_ivc/(p_im V_max)) (p - p_mot)    (second term after TDC),
-    A(theta) = pi B^2/2 + 4 V/B,   dQ/dt = h_c A (T - T_w)
-
-integrated over the closed cycle: Q_cyl, the net wall heat (W, > 0 leaving the gas);
-p_mot is the motored (polytropic) pressure. The calibration constant k_W =
-``woschni_scale`` and the effective wall temperature T_w are set below.
-
-4. Mean in-cylinder temperature and pressure (Table 1's T_cyl, P_cyl): the entropic
-means over the crank angles at which heat leaves the gas (T > T_w),
+4. Mean in-cylinder temperature and pressure (Table 1's T_cyl, P_cyl, :mod:`.engine_cycle`):
+the entropic means over the crank angles at which heat leaves the gas (T > T_w),
 
     T_cyl = Q_out / int_out(dQ/T),    P_cyl = int_out(p dQ/T) / int_out(dQ/T),
 
-and X_heat = (1 - T0/T_cyl)(-Q_cyl) transfers the net wall heat at that temperature.
-Why not Q_cyl / int(dQ/T) over the whole cycle, which would make X_heat the exact
-exergy of the two-way exchange: early in compression and late in expansion the gas is
-colder than the wall and takes heat back, and with that the whole-cycle ratio stops
-being a gas temperature (at light load it exceeds the cycle's peak temperature); used in
-X_comb it would understate the combustion irreversibility. The heat that the walls
-hand back at low temperature is netted at T_cyl, which makes |X_heat| slightly smaller
-than the exact two-way figure; the difference is booked as destruction in X_others.
-A first calibration (T_w = 450 K, k_W = 1, no combustion term) gave X_others > 0 at idle
-under either definition: the idle wall heat was larger than the idle exergy budget
-allows (see Calibration). The calibration below keeps X_others <= 0 over the whole map
-(a test).
+and X_heat = (1 - T0/T_cyl)(-Q_cyl) transfers the net wall heat at that temperature
+(:mod:`.engine_cycle` says why the mean is taken over the outgoing heat only).
 
 5. Exhaust: lean combustion C_xH_y + lambda (x + y/4)/f_O2 (air) -> products, per mole of
 fuel nu_E = nu_I + (CO2: +x, H2O: +y/2, O2: -(x + y/4)); the first law sets the exhaust
@@ -121,13 +89,13 @@ wall heat 18.6 % of fuel power and exhaust 840 K at rated power (2100 rpm), risi
 <= -0.15 kW everywhere. PR_max = 2.6 with k = 1.5 gives lambda 1.57..1.78 on the
 full-load curve and 24.6 at idle. Peak brake efficiency 43.4 %.
 
+Parameters (``engine`` section of the vehicle config; those of the cylinder geometry,
+the Seiliger cycle and the wall heat are in :mod:`.engine_cycle`):
+
 Parameter | Unit | Default | Source
 --- | --- | --- | ---
 ``rated_power_w`` | W | 260,000 | Paper §2
-``n_cylinders`` | - | 6 | DESIGN §3
-``bore_m``, ``stroke_m`` (B, S) | m | 0.125, 0.136 | DESIGN (10.0 L six)
-``conrod_m`` (l) | m | 0.220 | DESIGN
-``compression_ratio`` (r_c) | - | 17 | DESIGN (heavy-duty diesel)
+``n_cylinders``, ``bore_m``, ``stroke_m`` | -, m, m | 6, 0.125, 0.136 | DESIGN §3 (10.0 L six)
 ``speed_min_rpm``, ``speed_max_rpm`` | rpm | 800, 2100 | DESIGN §3
 ``full_load_speed_rpm``, ``_torque_nm`` | rpm, N m | 6 points, 1,550 N m peak | DESIGN
 ``willans_speed_rpm``, ``_efficiency`` (e) | rpm, - | 0.444..0.458 | DESIGN §3 (261 kW map)
@@ -138,12 +106,6 @@ Parameter | Unit | Default | Source
 ``boost_pressure_ratio_max`` (PR_max) | - | 2.6 | calibrated: lambda on the full-load curve
 ``boost_load_exponent`` (k) | - | 1.5 | calibrated: lambda on the full-load curve
 ``intake_temp_full_load_k`` (T_im,fl) | K | 325 | DESIGN (intercooler outlet)
-``constant_volume_fraction`` (x_cv) | - | 0.5 | calibrated (Seiliger, W&E 2011)
-``polytropic_compression``, ``_expansion`` (n_c, n_e) | - | 1.35, 1.30 | DESIGN (W&E 2011)
-``wall_temp_k`` (T_w) | K | 570 | calibrated: effective, TDC-weighted wall temperature
-``woschni_scale`` (k_W) | - | 1.2 | calibrated: wall heat at rated, heat exergy at idle
-``woschni_combustion_coeff_m_per_s_k`` (C_2) | m/(s K) | 3.24e-3 | Woschni 1967 (Heywood §12.4)
-Woschni constants | - | 3.26, 2.28 | Woschni 1967 (Heywood §12.4)
 """
 
 from __future__ import annotations
@@ -155,6 +117,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from exms_gym.checks import finite as _finite
 from exms_gym.components import thermo
+from exms_gym.components.engine_cycle import SeiligerCycle
 from exms_gym.components.thermo import AR, CO2, H2O, N2, O2, R_GAS
 from exms_gym.config import EngineConfig, ReferenceConfig
 
@@ -162,12 +125,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
-WOSCHNI_C = 3.26
-"""Woschni's constant, h in W/(m^2 K) with B in m, p in kPa, T in K, w in m/s."""
-WOSCHNI_SPEED_FACTOR = 2.28
-"""Characteristic gas velocity w = 2.28 S_p during compression and expansion (Woschni)."""
 _CHUNK = 8192
-_CRANK_CLUSTER = 3.0
 _RTOL = 1e-9
 
 
@@ -274,19 +232,7 @@ class DieselEngine:
         self._fl_torque = np.asarray(cfg.full_load_torque_nm, dtype=np.float64)
         self._we_speed = np.asarray(cfg.willans_speed_rpm) * RPM_TO_RAD_S
         self._we_eff = np.asarray(cfg.willans_efficiency, dtype=np.float64)
-        if cfg.stroke_m >= 2.0 * cfg.conrod_m:
-            raise ValueError("conrod_m must exceed half the stroke (slider-crank geometry)")
-
-        # cylinder geometry on a crank grid clustered at TDC (midpoints, exact weights)
-        self._v_d1 = self.displacement_m3 / cfg.n_cylinders
-        self._v_c = self._v_d1 / (cfg.compression_ratio - 1.0)
-        self._v_max = self._v_c + self._v_d1
-        edges_u = np.linspace(-1.0, 1.0, n_crank + 1)
-        edges = np.pi * np.sinh(_CRANK_CLUSTER * edges_u) / np.sinh(_CRANK_CLUSTER)
-        self._theta = 0.5 * (edges[1:] + edges[:-1])
-        self._dtheta = np.diff(edges)
-        self._volume = self.cylinder_volume_m3(self._theta)
-        self._area = np.pi * cfg.bore_m**2 / 2.0 + 4.0 * self._volume / cfg.bore_m
+        self.cycle = SeiligerCycle(cfg, n_crank)  # checks the slider-crank geometry
 
         # largest fuel energy per cycle on the full-load curve: the boost's full scale
         w = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 401)
@@ -327,14 +273,11 @@ class DieselEngine:
     # ---- friction and fuel ----------------------------------------------------------
     def cylinder_volume_m3(self, theta_rad: ArrayLike) -> FloatArray:
         """Slider-crank volume of one cylinder at crank angle theta (0 = TDC)."""
-        th = np.asarray(theta_rad, dtype=np.float64)
-        r_l = 2.0 * self.cfg.conrod_m / self.cfg.stroke_m
-        x = r_l + 1.0 - np.cos(th) - np.sqrt(r_l**2 - np.sin(th) ** 2)
-        return self._v_c + 0.5 * self._v_d1 * x
+        return self.cycle.cylinder_volume_m3(theta_rad)
 
     def piston_speed_m_s(self, speed_rad_s: ArrayLike) -> FloatArray:
         """Mean piston speed S_p = 2 S n (m/s)."""
-        return self.cfg.stroke_m * np.asarray(speed_rad_s, dtype=np.float64) / np.pi
+        return self.cycle.piston_speed_m_s(speed_rad_s)
 
     def fmep_pa(self, speed_rad_s: ArrayLike) -> FloatArray:
         """FMEP = 1000 (C1 + C2 omega + C3 S_p^2), Pa (Table 1)."""
@@ -446,65 +389,8 @@ class DieselEngine:
         nu_i, f_e, nu_e = self._exhaust_moles(lam)
         n_exh = n_f * nu_e.sum(axis=-1)
 
-        # 3. Seiliger cycle, one cylinder, one cycle
-        n_tr = n_air * 4.0 * np.pi / (w * c.n_cylinders)
-        q_f = p_fuel * 4.0 * np.pi / (w * c.n_cylinders)
-        n_c, n_e = c.polytropic_compression, c.polytropic_expansion
-        t_ivc = p_im * self._v_max / (n_tr * R_GAS)
-        t2 = t_ivc * c.compression_ratio ** (n_c - 1.0)
-        p2 = p_im * c.compression_ratio**n_c
-        u2 = thermo.mixture_enthalpy_molar(t2, f_i) - R_GAS * t2
-        q_v = c.constant_volume_fraction * q_f / n_tr
-        t2v = thermo.solve_temperature(u2 + q_v, f_i, t2 + q_v / 25.0, constant_volume=True)
-        h2v = thermo.mixture_enthalpy_molar(t2v, f_i)
-        q_p = (1.0 - c.constant_volume_fraction) * q_f / n_tr
-        t3 = thermo.solve_temperature(h2v + q_p, f_i, t2v + q_p / 35.0)
-        p3 = p2 * t2v / t2
-        v3 = self._v_c * t3 / t2v
-        if np.any(v3 >= self._v_max):
-            raise RuntimeError("constant-pressure heat release outlasts the stroke")
-
-        # log T and log p over the crank grid, phase by phase (points x crank angles)
-        ln_v = np.log(self._volume)[None, :]
-        ln_vmax = np.log(self._v_max)
-        before = (self._theta < 0.0)[None, :]
-        burning = ~before & (self._volume[None, :] <= v3[:, None])
-        ln_mot = (ln_vmax - ln_v) * n_c + np.log(p_im)[:, None]  # motored pressure
-        ln_t = np.where(
-            before,
-            np.log(t_ivc)[:, None] + (n_c - 1.0) * (ln_vmax - ln_v),
-            np.where(
-                burning,
-                np.log(t2v / self._v_c)[:, None] + ln_v,
-                np.log(t3)[:, None] + (n_e - 1.0) * (np.log(v3)[:, None] - ln_v),
-            ),
-        )
-        ln_p = np.where(
-            before,
-            ln_mot,
-            np.log(p3)[:, None] + np.where(burning, 0.0, n_e * (np.log(v3)[:, None] - ln_v)),
-        )
-        t_gas = np.exp(ln_t)
-        p_gas = np.exp(ln_p)
-
-        # 4. Woschni wall heat; T_cyl, P_cyl as entropic means over the outgoing heat
-        fired = np.where(before, 0.0, np.maximum(p_gas - np.exp(ln_mot), 0.0))
-        w_gas = (WOSCHNI_SPEED_FACTOR * self.piston_speed_m_s(w))[:, None] + (
-            c.woschni_combustion_coeff_m_per_s_k
-            * (self._v_d1 * t_ivc / (p_im * self._v_max))[:, None]
-            * fired
-        )
-        coeff = c.woschni_scale * WOSCHNI_C * c.bore_m**-0.2 * 1000.0**-0.8
-        h_c = coeff * np.exp(0.8 * ln_p - 0.55 * ln_t + 0.8 * np.log(w_gas))
-        q_dot = h_c * self._area[None, :] * (t_gas - c.wall_temp_k)  # W, one cylinder
-        per_rad = c.n_cylinders / (4.0 * np.pi) * self._dtheta  # to W of the engine
-        q_cyl = np.sum(q_dot * per_rad, axis=1)
-        q_out = np.maximum(q_dot, 0.0) * per_rad
-        s_out = np.sum(q_out / t_gas, axis=1)
-        if np.any(q_cyl <= 0.0) or np.any(s_out <= 0.0):
-            raise RuntimeError("the wall heat must leave the gas (Q_cyl > 0) at every point")
-        t_cyl = np.sum(q_out, axis=1) / s_out
-        p_cyl = np.sum(q_out * p_gas / t_gas, axis=1) / s_out
+        # 3., 4. in-cylinder cycle: wall heat, T_cyl and P_cyl
+        q_cyl, t_cyl, p_cyl = self.cycle.wall_heat(w, p_fuel, p_im, n_air, f_i)
 
         # 5. exhaust
         h_exh = p_fuel - p_eng - q_cyl - p_fric
