@@ -54,6 +54,9 @@ class Fault:
     patch: Patch
     tests: tuple[str, ...]
     law: str  # the law it breaks, in a few words
+    # run with numba's compilation off, so that a patched element function of the compiled
+    # kernels is the one its callers call (their tests must be quick in plain Python)
+    interpreted: bool = False
 
 
 # --- patch builders ---------------------------------------------------------------------------
@@ -179,6 +182,50 @@ def _stage_cost_scaled(out, args, kwargs):
     return dataclasses.replace(out, t_cost=cost.astype(np.float32))
 
 
+def _powertrain_capacity_scaled(original: Callable) -> Callable:
+    """``Powertrain.__init__`` whose kernels see a pack capacity 10 % larger than the
+    battery component's (the fault no test caught before: the DP and the env use it)."""
+
+    @functools.wraps(original)
+    def init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        kp = self._kernel_params
+        battery = kp.battery._replace(q_c=kp.battery.q_c * 1.1)
+        self._kernel_params = kp._replace(battery=battery)
+        self._packed = self._kernel_params.packed()
+
+    return init
+
+
+def _brake_rule_uncapped(original: Callable) -> Callable:
+    # the brakes take any surplus, not at most the regenerative power
+    def generator_power(p_req, p_batt, p_gen_min):
+        p_gen = p_req - p_batt
+        brake = max(p_gen_min - p_gen, 0.0)
+        return p_gen + brake, brake
+
+    return generator_power
+
+
+def _bounds_without_regen(original: Callable) -> Callable:
+    # the P_gen,min bound of Eq. (18) forgets what the brakes absorb in regeneration
+    def p_batt_bounds(soc, t_c, p_req, dt, bp, gp, lo_v, lo_c, hi_v, hi_c):
+        original(soc, t_c, p_req, dt, bp, gp, lo_v, lo_c, hi_v, hi_c)
+        hi_v[2] = p_req - gp.p_gen_min_w
+
+    return p_batt_bounds
+
+
+def _soc_correction_sign(original: property) -> property:
+    # the environment's terminal term charges a deficit as a credit
+    def params(self):
+        out = original.fget(self).copy()
+        out[3] = -out[3]
+        return out
+
+    return property(params, doc=original.__doc__)
+
+
 def _negate(key: str) -> Patch:
     return rewrite_result(lambda out, a, kw: {**out, key: -out[key]})
 
@@ -197,6 +244,8 @@ T_GENSET = "tests/test_genset.py"
 T_MAPS = "tests/test_maps.py"
 T_THERMO = "tests/test_thermo.py"
 T_DP = ("tests/test_dp_solver.py", "tests/test_dp_enumeration.py")
+KERNELS = "exms_gym.kernels"
+T_KERNELS = ("tests/test_kernels.py", "tests/test_powertrain.py")
 
 FAULTS: tuple[Fault, ...] = (
     # traction motor
@@ -236,7 +285,7 @@ FAULTS: tuple[Fault, ...] = (
     Fault("generator-thermal-capacity-x1.1", f"{GENERATOR}:InductionGenerator.__init__",
           scale_after_init("c_th", 1.1), (T_GENERATOR,), "generator thermal capacity"),
     # engine and thermo
-    Fault("engine-wall-heat-x1.1", f"{ENGINE}:WOSCHNI_C", scale_constant(1.1), (T_ENGINE,),
+    Fault("engine-wall-heat-x1.1", f"{ENGINE}_cycle:WOSCHNI_C", scale_constant(1.1), (T_ENGINE,),
           "Woschni wall heat"),
     Fault("engine-friction-x1.1", f"{ENGINE}:DieselEngine.friction_power_w", scale_result(1.1),
           (T_ENGINE,), "FMEP friction power"),
@@ -259,13 +308,37 @@ FAULTS: tuple[Fault, ...] = (
     Fault("maps-line-on-the-wrong-cost", "exms_gym.maps:COST_COLUMN",
           lambda c: {**c, "exergy_destruction": c["heat_exergy"]}, (T_MAPS,),
           "each operating line minimizes its own objective"),
+    # the powertrain's kernels (interpreted: the patched function is what the callers call)
+    Fault("powertrain-capacity-x1.1", "exms_gym.powertrain:Powertrain.__init__",
+          _powertrain_capacity_scaled, T_KERNELS, "Q_batt as the DP and the env see it"),
+    Fault("kernel-soc-step-sign", f"{KERNELS}:soc_step",
+          lambda f: lambda soc, i, dt, q: soc + i * dt / q, T_KERNELS,
+          "Eq. (17), SOC falls while discharging", interpreted=True),
+    Fault("kernel-pack-power-without-r0", f"{KERNELS}:pack_power",
+          lambda f: lambda ocv, r0, i: ocv * i, T_KERNELS, "Eq. (5), the ohmic loss",
+          interpreted=True),
+    Fault("kernel-t-gen-step-heat-sign", f"{KERNELS}:t_gen_step",
+          lambda f: lambda t, loss, dt, h, c, t_amb: t + dt * (h * (t - t_amb) + loss) / c,
+          T_KERNELS, "Eq. (17), the generator sheds heat to T0", interpreted=True),
+    Fault("kernel-brake-rule-uncapped", f"{KERNELS}:generator_power", _brake_rule_uncapped,
+          T_KERNELS, "the brakes absorb at most the regeneration", interpreted=True),
+    Fault("kernel-bounds-without-regen", f"{KERNELS}:p_batt_bounds", _bounds_without_regen,
+          T_KERNELS, "Eq. (18)'s P_gen,min bound with the brakes", interpreted=True),
+    Fault("kernel-soc-codes-swapped", f"{KERNELS}:SOC_LOW", lambda c: 4, T_KERNELS,
+          "the reason code of the SOC window", interpreted=True),
+    # the environment
+    Fault("env-terminal-term-sign", "exms_gym.soc_correction:SocCorrection.params",
+          _soc_correction_sign, ("tests/test_env.py",), "the env's charge-sustaining term"),
+    Fault("env-action-map-offset", "exms_gym.actions:ActionMap.p_gen",
+          lambda f: lambda self, a: f(self, a) + 1e3, ("tests/test_policies.py",),
+          "the action map and its inverse"),
     # DP solver
-    Fault("dp-forward-interpolation-flipped", "dp_benchmark.solver:interp_cost_to_go",
+    Fault("dp-forward-interpolation-flipped", "dp_benchmark.forward:interp_cost_to_go",
           rewrite_arguments(lambda a, kw: ((a[0], a[1], 1.0 - a[2], a[3], 1.0 - a[4]), kw)),
           T_DP, "bilinear weights of the cost-to-go in the forward pass"),
-    Fault("dp-backward-stage-cost-x1.1", "dp_benchmark.solver:temp_tables",
+    Fault("dp-backward-stage-cost-x1.1", "dp_benchmark.backward:temp_tables",
           rewrite_result(_stage_cost_scaled), T_DP, "the running cost in the Bellman step"),
-    Fault("dp-no-terminal-penalty", "dp_benchmark.solver:terminal_cost",
+    Fault("dp-no-terminal-penalty", "dp_benchmark.backward:terminal_cost",
           scale_result(0.0), T_DP, "the terminal SOC window in the cost-to-go"),
 )  # fmt: skip
 
@@ -328,11 +401,14 @@ class Outcome:
     tail: str = ""
 
 
-def run_pytest(files: tuple[str, ...], name: str | None, workdir: Path) -> tuple[int, list, str]:
+def run_pytest(files: tuple[str, ...], name: str | None, workdir: Path,
+               interpreted: bool = False) -> tuple[int, list, str]:  # fmt: skip
     env = dict(os.environ)
     env.pop(ENV_FAULT, None)
     if name:
         env[ENV_FAULT] = name
+    if interpreted:
+        env["NUMBA_DISABLE_JIT"] = "1"
     env["EXMS_CACHE_DIR"] = str(workdir / "cache")
     report = workdir / "report.json"
     env[ENV_REPORT] = str(report)
@@ -346,7 +422,7 @@ def run_pytest(files: tuple[str, ...], name: str | None, workdir: Path) -> tuple
 def run_fault(f: Fault, base: Path) -> Outcome:
     start = time.perf_counter()
     workdir = Path(tempfile.mkdtemp(prefix=f"{f.name}-", dir=base))
-    rc, failed, tail = run_pytest(f.tests, f.name, workdir)
+    rc, failed, tail = run_pytest(f.tests, f.name, workdir, f.interpreted)
     status = "caught" if rc == 1 and failed else ("SURVIVED" if rc == 0 else "error")
     return Outcome(f, status, failed, time.perf_counter() - start, tail)
 
