@@ -24,6 +24,21 @@ backward pass where the forward bounds show it (no feasible control from any rea
 state, or the terminal window out of reach), otherwise at the first stage (from the end)
 where no grid state is feasible, or in the forward pass at a dead end it cannot undo.
 
+What the two costs of a solution guarantee, with V0 the true optimum of the continuous
+problem (tested against exhaustive enumeration in ``tests/test_dp_enumeration.py``):
+
+- the forward cost F is the cost of a feasible path of the continuous model, so F >= V0;
+- J0 (``optimal_cost_grid``) bounds V0 in neither direction. The interpolated cost-to-go
+  between grid states is the weighted mean of its neighbours' optimal costs, while the
+  true cost-to-go can exceed all of them (the neighbours' discrete-control plans may miss
+  the terminal window from the state in between, and where the best control switches the
+  cost-to-go has a concave kink that the chord passes below). J0 is the optimum of a
+  relaxation in which the state jumps to a grid neighbour with the interpolation
+  weights, and it undershoots V0 on coarse grids (by up to 3.5 % on the test problems).
+  What holds is J0 <= V0 + J_N(x*_N) − Σ_k σ_k(x*_k), σ_k the interpolation defect along
+  the optimal path, so that both |J0 − V0| and F − V0 are at most
+  B = |F − J0| + max(0, J_N(x*_N) − Σ σ), a bound that shrinks with the grid.
+
 :func:`solve` sets the problem up (axes, SOC tables, reachable box, penalty slopes), runs
 the backward pass, then the forward pass, and gathers both in a :class:`DPSolution`.
 """

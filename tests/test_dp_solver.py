@@ -83,7 +83,7 @@ def _enumerate(m: OnGridModel) -> tuple[float, tuple[int, ...]]:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+@pytest.mark.parametrize("kernel", ["numba", "fused", "numpy"])
 def test_dp_equals_exhaustive_enumeration(seed, kernel):
     m = OnGridModel(n_stages=5, seed=seed)
     cost, seq = _enumerate(m)
