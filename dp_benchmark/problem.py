@@ -1,7 +1,7 @@
 """The DP problem as a stage model: what the solver needs to know about the physics.
 
 A stage model splits one step of Eq. (17) into its two halves, the way the solver
-tabulates them (DESIGN §5):
+tabulates them (docs/modelling.md §9):
 
 - :meth:`~StageModel.soc_side` over (SOC, P_batt): next SOC and feasibility. It does
   not depend on the stage, so the solver computes it once.
@@ -22,7 +22,7 @@ Parameter | Unit | Default | Source
 --- | --- | --- | ---
 dt_s | s | 1.0 | paper §4 (1 s steps)
 soc_initial | 1 | 0.6 | vehicle config (battery)
-soc_final_tolerance | 1 | 0.001 | vehicle config (charge sustaining, DESIGN §5)
+soc_final_tolerance | 1 | 0.001 | vehicle config (charge sustaining, docs/modelling.md §9)
 t_gen_initial_c | °C | T0 = 25 | vehicle config (reference); generator starts cold
 """
 

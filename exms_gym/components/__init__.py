@@ -1,5 +1,5 @@
 """Component models of the series HEV, one module each, vectorized over numpy arrays.
 
-Conventions (DESIGN §2): SI inside (W, J, K, s, rad/s, N m, A, V, C); exergy transfers
+Conventions (docs/modelling.md §1): SI inside (W, J, K, s, rad/s, N m, A, V, C); exergy transfers
 leaving a component and exergy destruction are negative, as in the paper.
 """

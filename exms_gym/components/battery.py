@@ -13,13 +13,13 @@ n_series, n_parallel              --      124, 5        Paper §2.4, Table 2
 cell_capacity_ah                  A h     4.85          Paper Table 2; LG INR21700-M50 (ref. [31])
 cell_thermal_capacity_j_per_k     J/K     156.4         Paper Table 2 (ref. [31])
 cell_heat_transfer_coeff_w_per_k  W/K     0.2085        Paper Table 2 (ref. [31])
-max_discharge_c_rate              1/h     6             DESIGN §3 (cell current limit)
-max_charge_c_rate                 1/h     6             DESIGN §3 (cell current limit)
-electrical_temperature_c          °C      25            DESIGN: OCV, R0 taken at 25 °C
+max_discharge_c_rate              1/h     6             docs/modelling.md §4 (cell current limit)
+max_charge_c_rate                 1/h     6             docs/modelling.md §4 (cell current limit)
+electrical_temperature_c          °C      25            docs/modelling.md §4: OCV, R0 taken at 25 °C
 stoich_neg_soc0, _soc100          --      0.0279, 0.9014  Chen et al. 2020, Table VII
 stoich_pos_soc0, _soc100          --      0.9084, 0.2661  Chen et al. 2020, Table VII
-entropic_coeff_v_per_k            V/K     -1e-4         DESIGN, order of O'Regan et al. 2022
-r0_soc, r0_cell_ohm               --, Ohm  table        DESIGN: shape approximation of Fig. 2
+entropic_coeff_v_per_k            V/K     -1e-4         docs/modelling.md §4, order of O'Regan et al. 2022
+r0_soc, r0_cell_ohm               --, Ohm  table        docs/modelling.md §4: shape approximation of Fig. 2
 ================================  ======  ============  =========================================
 
 Datasets:
@@ -49,7 +49,7 @@ Model:
   is N_S·N_P times a cell's.
 - Exergy (Eq. 7), pack: electrochemical exergy released OCV·I, electrical work leaving
   −P_batt, destruction −(T0/T)·R0·I², heat (1 − T0/T)·Q_heat, thermal exergy stored
-  (1 − T0/T)·C_pack·dT/dt. OCV and R0 are at the electrical temperature (DESIGN).
+  (1 − T0/T)·C_pack·dT/dt. OCV and R0 are at the electrical temperature (docs/modelling.md §4).
 
 Example:
 

@@ -1,6 +1,6 @@
 """Diesel engine: a mean-value energy and exergy model of a 260 kW, 10 L heavy-duty six.
 
-Paper §2.6 (Eq. 12, Table 1), Appendix C; DESIGN §3. The paper's engine model (its
+Paper §2.6 (Eq. 12, Table 1), Appendix C; docs/modelling.md §6. The paper's engine model (its
 ref. [24], Pozzato, Rizzo, Onori 2021) has no public coefficients, so it is rebuilt here
 from standard pieces, each listed below, and calibrated to a heavy-duty diesel. Every
 quantity is a steady-state function of engine speed omega and brake torque tau,
@@ -22,7 +22,7 @@ range, torque to [0, tau_fl]), for which the balances below still close.
 
 with e(omega) linear in the ``willans_*`` table (held constant outside it). C1..C3 are a
 non-negative least-squares fit to the Willans intercepts of a 10 L, 261 kW map
-(P_0 = 7.0, 12.6, 16.1, 21.2 kW at 1200..2100 rpm, DESIGN §3), so the intercept and
+(P_0 = 7.0, 12.6, 16.1, 21.2 kW at 1200..2100 rpm, docs/modelling.md §6), so the intercept and
 X_fric = -P_fric are the same friction. Peak brake efficiency is about 43 %.
 
 2. Air path (no EGR, x_EGR = 0 in Table 1). Boost rises with the fuel per cycle, the
@@ -86,7 +86,7 @@ engine, whose map is not public, shows 2.4 kW). ``woschni_scale`` = 1.2, an effe
 temperature T_w = 570 K (TDC-weighted: piston crown and fire deck) and x_cv = 0.5 give:
 wall heat 18.6 % of fuel power and exhaust 840 K at rated power (2100 rpm), rising to
 37 % at full load and 800 rpm; min |X_heat| over the map 1.70 kW, at idle; X_others
-<= -0.15 kW everywhere. PR_max = 2.6 with k = 1.5 gives lambda 1.57..1.78 on the
+<= -0.145 kW everywhere. PR_max = 2.6 with k = 1.5 gives lambda 1.57..1.78 on the
 full-load curve and 24.6 at idle. Peak brake efficiency 43.4 %.
 
 Parameters (``engine`` section of the vehicle config; those of the cylinder geometry,
@@ -95,17 +95,17 @@ the Seiliger cycle and the wall heat are in :mod:`.engine_cycle`):
 Parameter | Unit | Default | Source
 --- | --- | --- | ---
 ``rated_power_w`` | W | 260,000 | Paper §2
-``n_cylinders``, ``bore_m``, ``stroke_m`` | -, m, m | 6, 0.125, 0.136 | DESIGN §3 (10.0 L six)
-``speed_min_rpm``, ``speed_max_rpm`` | rpm | 800, 2100 | DESIGN §3
-``full_load_speed_rpm``, ``_torque_nm`` | rpm, N m | 6 points, 1,550 N m peak | DESIGN
-``willans_speed_rpm``, ``_efficiency`` (e) | rpm, - | 0.444..0.458 | DESIGN §3 (261 kW map)
-``fmep_c1_kpa``, ``_c2_kpa_s``, ``_c3_...`` (C1..C3) | kPa, s, s^2/m^2 | 11.84, 0.509, 0 | DESIGN
-``lhv_j_per_kg`` (LHV) | J/kg | 43.0e6 | DESIGN §3
-``fuel_carbon_atoms``, ``fuel_hydrogen_atoms`` (x, y) | - | 12, 23 | DESIGN §3 (C12H23)
-``volumetric_efficiency`` (eta_v) | - | 0.90 | DESIGN (turbocharged diesel)
+``n_cylinders``, ``bore_m``, ``stroke_m`` | -, m, m | 6, 0.125, 0.136 | docs/modelling.md §6 (10.0 L six)
+``speed_min_rpm``, ``speed_max_rpm`` | rpm | 800, 2100 | docs/modelling.md §6
+``full_load_speed_rpm``, ``_torque_nm`` | rpm, N m | 6 points, 1,550 N m peak | docs/modelling.md §6
+``willans_speed_rpm``, ``_efficiency`` (e) | rpm, - | 0.444..0.458 | docs/modelling.md §6 (261 kW map)
+``fmep_c1_kpa``, ``_c2_kpa_s``, ``_c3_...`` (C1..C3) | kPa, s, s^2/m^2 | 11.84, 0.509, 0 | docs/modelling.md §6
+``lhv_j_per_kg`` (LHV) | J/kg | 43.0e6 | docs/modelling.md §6
+``fuel_carbon_atoms``, ``fuel_hydrogen_atoms`` (x, y) | - | 12, 23 | docs/modelling.md §6 (C12H23)
+``volumetric_efficiency`` (eta_v) | - | 0.90 | docs/modelling.md §6 (turbocharged diesel)
 ``boost_pressure_ratio_max`` (PR_max) | - | 2.6 | calibrated: lambda on the full-load curve
 ``boost_load_exponent`` (k) | - | 1.5 | calibrated: lambda on the full-load curve
-``intake_temp_full_load_k`` (T_im,fl) | K | 325 | DESIGN (intercooler outlet)
+``intake_temp_full_load_k`` (T_im,fl) | K | 325 | docs/modelling.md §6 (intercooler outlet)
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """In-cylinder model of the diesel: a crank-angle Seiliger cycle with Woschni wall heat.
 
-The part of :mod:`.engine` (paper §2.6, Table 1; DESIGN §3) that resolves the closed
+The part of :mod:`.engine` (paper §2.6, Table 1; docs/modelling.md §6) that resolves the closed
 cycle of one cylinder at each operating point and returns the wall heat Q_cyl and the
 mean in-cylinder temperature and pressure T_cyl, P_cyl of Table 1. The engine supplies
 the per-point inputs: speed, fuel power, intake manifold pressure and air flow
@@ -56,12 +56,12 @@ Parameters (``engine`` section of the vehicle config; the rest are in :mod:`.eng
 
 Parameter | Unit | Default | Source
 --- | --- | --- | ---
-``n_cylinders`` | - | 6 | DESIGN §3
-``bore_m``, ``stroke_m`` (B, S) | m | 0.125, 0.136 | DESIGN (10.0 L six)
-``conrod_m`` (l) | m | 0.220 | DESIGN
-``compression_ratio`` (r_c) | - | 17 | DESIGN (heavy-duty diesel)
+``n_cylinders`` | - | 6 | docs/modelling.md §6
+``bore_m``, ``stroke_m`` (B, S) | m | 0.125, 0.136 | docs/modelling.md §6 (10.0 L six)
+``conrod_m`` (l) | m | 0.220 | docs/modelling.md §6
+``compression_ratio`` (r_c) | - | 17 | docs/modelling.md §6 (heavy-duty diesel)
 ``constant_volume_fraction`` (x_cv) | - | 0.5 | calibrated (Seiliger, W&E 2011)
-``polytropic_compression``, ``_expansion`` (n_c, n_e) | - | 1.35, 1.30 | DESIGN (W&E 2011)
+``polytropic_compression``, ``_expansion`` (n_c, n_e) | - | 1.35, 1.30 | docs/modelling.md §6 (W&E 2011)
 ``wall_temp_k`` (T_w) | K | 570 | calibrated: effective, TDC-weighted wall temperature
 ``woschni_scale`` (k_W) | - | 1.2 | calibrated: wall heat at rated, heat exergy at idle
 ``woschni_combustion_coeff_m_per_s_k`` (C_2) | m/(s K) | 3.24e-3 | Woschni 1967 (Heywood §12.4)

@@ -21,9 +21,9 @@ rc_ohm                         Ohm     100       Paper App. A (assumed value)
 x1_ohm                         Ohm     0.0431    Paper Table 2 (ref. [45]), at f_nom
 x2_ohm                         Ohm     0.0431    Paper Table 2 (ref. [45]), at f_nom
 xm_ohm                         Ohm     2.0358    Paper Table 2 (ref. [45]), at f_nom
-copper_temp_coeff_per_k        1/K     0.00393   DESIGN §3 (copper)
+copper_temp_coeff_per_k        1/K     0.00393   docs/modelling.md §5 (copper)
 friction_coeff_nms             N m s   0.06346   Paper Table 2 (ref. [46]), viscous torque
-thermal_capacity_j_per_k       J/K     29,126    DESIGN §3 (Table 2 prints 29.126)
+thermal_capacity_j_per_k       J/K     29,126    docs/modelling.md §5 (Table 2 prints 29.126)
 heat_transfer_coeff_w_per_k    W/K     54.64     Paper Table 2 (ref. [22])
 t_max_c                        °C      130       Paper §3.2 (insulation class B)
 =============================  ======  ========  ==============================================
@@ -39,15 +39,15 @@ Model (every relation vectorized over broadcast numpy arrays):
 - Circuit (Eq. A2): I1 = V/Z_tot, E1 = V − (R1 + jX1)·I1, I2 = E1/(R2/s + jX2).
 - Powers, motor convention inside the circuit and generator convention outside:
   shaft power in P_mech = τ·ω; friction P_fric = c_fric·ω² (Table 2's c_fric read as a
-  viscous torque c_fric·ω, DESIGN §3; the text's c_fric·ω in watts would make friction
-  negligible); air-gap conversion P_conv = P_mech − P_fric = −3·I2²·R2·(1 − s)/s;
+  viscous torque c_fric·ω, docs/modelling.md §5; the text's c_fric·ω in watts would make
+  friction negligible); air-gap conversion P_conv = P_mech − P_fric = −3·I2²·R2·(1 − s)/s;
   electrical output P_elec = −3·Re(V·conj(I1)); losses (Eq. A4) P_SCL = 3·R1·I1²,
   P_RCL = 3·R2·I2², P_iron = 3·E1²/R_C. The energy balance (Eq. 8)
   P_mech − P_elec = P_SCL + P_RCL + P_iron + P_fric holds exactly for the circuit.
 - Thermal model (Eq. 10): C·dT/dt = h·(T0 − T) + P_loss.
 - Exergy (Eq. 11), with one change: the destruction includes the iron loss,
   X_dest = −T0·(P_SCL + P_RCL + P_iron + P_fric)/T, so that the balance closes (the
-  paper's Eq. 11 omits P_iron; its motor Eq. 4 includes it; DESIGN §3).
+  paper's Eq. 11 omits P_iron; its motor Eq. 4 includes it; docs/modelling.md §5).
 
 Solving. The unknown of a point is the slip, found on the generator branch between
 s = 0 and the breakdown slip, for all points at once; the circuit and its solvers live in

@@ -1,6 +1,6 @@
 """In-hub traction motor (IPMSM): torque envelope, loss model, thermal model, exergy.
 
-Paper §2.3, Eqs. (2)-(4); DESIGN §3. Quantities are per motor; the vehicle has
+Paper §2.3, Eqs. (2)-(4); docs/modelling.md §3. Quantities are per motor; the vehicle has
 ``count`` of them sharing the wheel power equally (Eq. 3).
 
 Envelope: constant torque ``max_torque_nm`` up to the base speed
@@ -8,7 +8,7 @@ omega_b = ``rated_power_w`` / ``max_torque_nm`` (about 2,016 rpm), constant powe
 ``rated_power_w`` above it, up to ``max_speed_rpm``; no torque beyond that speed. The
 same envelope bounds motoring and regenerative braking.
 
-Losses (the paper's static map, written here as a loss model, DESIGN §3):
+Losses (the paper's static map, written here as a loss model, docs/modelling.md §3):
 
     P_SCL  = k_cu  tau^2            (stator copper loss)
     P_iron = k_fe  |omega|^1.5      (iron loss, permanent magnets: present at zero torque)
@@ -33,11 +33,11 @@ Parameter | Unit | Default | Source
 --- | --- | --- | ---
 ``count`` | - | 4 | Paper §2
 ``rated_power_w`` | W | 95,000 | Paper §2
-``max_torque_nm`` | N m | 450 | DESIGN (95 kW at about 2,000 rpm base speed)
-``max_speed_rpm`` | rpm | 6,000 | DESIGN (sets the hub reduction)
-``copper_loss_w_per_nm2`` (k_cu) | W/(N m)^2 | 0.0173 | DESIGN (95 % peak efficiency)
-``iron_loss_w_per_rad_s_1p5`` (k_fe) | W/(rad/s)^1.5 | 0.33 | DESIGN (1 kW at base speed)
-``friction_loss_w_per_rad2_s2`` (k_fr) | W/(rad/s)^2 | 0.00687 | DESIGN (0.3 kW at base speed)
+``max_torque_nm`` | N m | 450 | docs/modelling.md §3 (95 kW at about 2,000 rpm base speed)
+``max_speed_rpm`` | rpm | 6,000 | docs/modelling.md §3 (sets the hub reduction)
+``copper_loss_w_per_nm2`` (k_cu) | W/(N m)^2 | 0.0173 | docs/modelling.md §3 (about 96 % peak efficiency, 95.9 %)
+``iron_loss_w_per_rad_s_1p5`` (k_fe) | W/(rad/s)^1.5 | 0.33 | docs/modelling.md §3 (1 kW at base speed)
+``friction_loss_w_per_rad2_s2`` (k_fr) | W/(rad/s)^2 | 0.00687 | docs/modelling.md §3 (0.3 kW at base speed)
 ``thermal_capacity_j_per_k`` (C_mot) | J/K | 29,126 | Paper Table 2 (ref. [22])
 ``heat_transfer_coeff_w_per_k`` (h_out,mot) | W/K | 54.64 | Paper Table 2 (ref. [22])
 """

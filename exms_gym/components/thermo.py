@@ -19,7 +19,7 @@ S = {N2, CO2, H2O, O2}; the reference environment's "rest, inert" (0.83 %, mostl
 in the Moran-Shapiro/Szargut atmosphere) is carried as AR, so that the intake air *is*
 the reference environment and every composition sums to one.
 
-Reference environment (DESIGN §2, paper §2.1): T0, P0 and mole fractions f0 from the
+Reference environment (docs/modelling.md §1, paper §2.1): T0, P0 and mole fractions f0 from the
 ``reference`` config section, AR = 1 - sum of the others. The paper's Table 1 forms,
 per mole of species sigma:
 
@@ -31,7 +31,7 @@ sum_sigma n_dot f_sigma (psi_ch + psi_ph); a species absent from the stream (f =
 contributes nothing (the limit f ln f -> 0).
 
 Fuel C_xH_y (:class:`Fuel`): molar mass from Cantera's atomic weights; chemical exergy
-by the paper's Eq. (12), read with the H/C ratio y/x (DESIGN §3),
+by the paper's Eq. (12), read with the H/C ratio y/x (docs/modelling.md §6),
 
     phi = 1.04224 + 0.011925 y/x - 0.042/x          (1.0616 for C12H23)
     eps_ch = phi LHV M_f      (J/mol).
@@ -61,12 +61,12 @@ Parameter | Unit | Default | Source
 --- | --- | --- | ---
 ``reference.t0_c`` (T0) | °C | 25 | Paper §2.1
 ``reference.p0_bar`` (P0) | bar | 1 | Paper §2.1
-``reference.mole_fraction_*`` (f0) | - | N2 .7567, O2 .2035, H2O .0312, CO2 .0003 | DESIGN §2
+``reference.mole_fraction_*`` (f0) | - | N2 .7567, O2 .2035, H2O .0312, CO2 .0003 | docs/modelling.md §1
 AR (f0) | - | 0.0083 | the inert rest of the reference environment
 NASA-7 coefficients | - | ``gri30.yaml`` | Cantera data (GRI-Mech 3.0 thermo)
-``engine.fuel_carbon_atoms`` (x) | - | 12 | DESIGN §3 (C12H23)
-``engine.fuel_hydrogen_atoms`` (y) | - | 23 | DESIGN §3 (C12H23)
-``engine.lhv_j_per_kg`` (LHV) | J/kg | 43.0e6 | DESIGN §3
+``engine.fuel_carbon_atoms`` (x) | - | 12 | docs/modelling.md §6 (C12H23)
+``engine.fuel_hydrogen_atoms`` (y) | - | 23 | docs/modelling.md §6 (C12H23)
+``engine.lhv_j_per_kg`` (LHV) | J/kg | 43.0e6 | docs/modelling.md §6
 fuel Δh(T), Δs(T) | - | n-dodecane gas × (x+y)/38 | Cantera ``nDodecane_Reitz.yaml``
 """
 

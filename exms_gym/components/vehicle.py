@@ -19,7 +19,7 @@ Parameter | Unit | Default | Source
 ``drag_coeff`` (C_x) | - | 0.7 | Paper Table 2 (ref. [44])
 ``frontal_area_m2`` (A) | m^2 | 5.72 | Paper Table 2 (ref. [44])
 ``gearbox_efficiency`` (eta_GB) | - | 1 | Paper Table 2 (used by the motors, Eq. 3)
-``top_speed_kmh`` | km/h | 105 | DESIGN (M-ATV, about 65 mph)
+``top_speed_kmh`` | km/h | 105 | docs/modelling.md §2 (M-ATV, about 65 mph)
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 The paper runs its strategies over two missions on the Munson test course (Aberdeen
 Test Center): a constant speed with no slope, and the same speed over a varying slope.
 No speed or grade data of that course are public, so these profiles are *synthetic*,
-built to the description in the paper and DESIGN §4, not measured:
+built to the description in the paper and docs/modelling.md §8, not measured:
 
 - speed: at rest, a smooth (raised-cosine) ramp to the cruise speed, a constant cruise,
   a smooth ramp back to rest; 20 mph (8.94 m/s) over 30 min by default, ramps of 40 s
