@@ -95,7 +95,7 @@ def test_exergy_terms_take_the_table_1_forms(engine_map, streams):
     x_in = GAS.flow_exergy_w(streams.n_air, streams.t_air, streams.x_air)
     np.testing.assert_allclose(np.ravel(p.x_intake_w), x_in, rtol=0, atol=BALANCE_RTOL * scale)
     # X_fuel by Eq. (12), by hand: phi = 1.04224 + 0.011925 x 23/12 - 0.042/12 = 1.0615963
-    # (to 1e-5: phi's printed digits; the Table 1 misprint x/y would give 1.0517)
+    # (to 1e-5: phi's printed digits; the Table 1 misprint x/y would give 1.0450)
     lhv_m_f = p.fuel_g_s * 1e-3 * CFG.engine.lhv_j_per_kg
     np.testing.assert_allclose(p.x_fuel_w, 1.0615963 * lhv_m_f, rtol=1e-5)
     np.testing.assert_allclose(lhv_m_f, p.p_fuel_w, rtol=1e-12)
@@ -204,8 +204,7 @@ def test_engine_heat_exergy_exceeds_the_generators_largest(engine_map):
     f = engine_map.feasible
     assert f[0, 0] and engine_map.torque_nm[0, 0] == 0.0
     assert np.min(-engine_map.x_heat_w[f]) > 1.5e3
-    # documented: the smallest is 1.70 kW, at idle; X_others stays below -0.15 kW
-    # (measured -0.145 kW: the docstring rounds it)
+    # documented: the smallest is 1.70 kW, at idle; X_others stays at or below -0.145 kW
     assert np.min(-engine_map.x_heat_w[f]) == pytest.approx(1.70e3, abs=10.0)
     assert np.argmin(-engine_map.x_heat_w[f]) == 0
     assert np.max(engine_map.x_others_w[f]) == pytest.approx(-0.15e3, abs=10.0)

@@ -102,8 +102,8 @@ def test_peak_efficiency_is_the_loss_models_and_lies_on_the_power_envelope() -> 
     # The loss model's peak is 95.898 % at 2,793 rpm on the constant-power envelope
     # (tau = 95 kW/omega; minimize_scalar of the hand formula over omega gives 0.958981);
     # the grid's 121 x 81 points find it to 1e-6. +-3e-4 holds that figure: iron or copper
-    # loss x1.1 moves the peak by -1.6e-3, friction x1.1 by -6e-4. (The config's source
-    # line says "calibrated to a 95 % peak efficiency": the model gives 95.9 %.)
+    # loss x1.1 moves the peak by -1.6e-3, friction x1.1 by -6e-4 (the config documents
+    # about 96 %, 95.9 %).
     w, tau = _grid()
     eta = MOT.operate(w, np.abs(tau)).efficiency
     assert eta.max() == pytest.approx(0.95898, abs=3e-4)

@@ -160,7 +160,7 @@ def test_temperature_solve_refuses_an_unreachable_target():
 
 
 def test_fuel_exergy_factor_reads_eq_12_with_h_over_c():
-    # 1.04224 + 0.011925 * 23/12 - 0.042/12 (the x/y misprint would give 1.0517)
+    # 1.04224 + 0.011925 * 23/12 - 0.042/12 (the x/y misprint would give 1.0450)
     assert FUEL.exergy_factor == pytest.approx(1.061596, abs=1e-6)
     assert FUEL.molar_mass_kg_per_mol == pytest.approx(12 * 0.012011 + 23 * 0.001008)
 
