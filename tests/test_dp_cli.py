@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pandas as pd
+import pytest
 from typer.testing import CliRunner
 
 from agents.cli import app
@@ -33,7 +34,26 @@ def test_export_then_solve_the_exported_problem(tmp_path):
     summ = json.loads((tmp_path / "sol" / "summary.json").read_text())
     assert summ["stored_optimal_cost"] == optimal
     assert abs(summ["optimal_cost"] - optimal) <= 1e-9 * abs(optimal)
-    assert (tmp_path / "sol" / "p_batt_w.csv").is_file()
+    # the written controls are a feasible path of the exported problem whose stage costs
+    # add up to the summary's forward cost, and that ends in the terminal window
+    from dp_benchmark.problem import TableStageModel
+
+    p_batt = np.loadtxt(tmp_path / "sol" / "p_batt_w.csv", delimiter=",")
+    with np.load(tmp_path / "p.npz") as z:
+        model = TableStageModel(dict(z))
+    assert p_batt.shape == (model.n_stages,)
+    soc, t, total = model.soc_initial, model.t_gen_initial_c, 0.0
+    for k, pb in enumerate(p_batt):
+        s, g = (
+            model.soc_side(np.array(soc), np.array(pb)),
+            model.temp_side(k, np.array(t), np.array(pb)),
+        )
+        assert int(s.reason) == 0 and int(g.reason) == 0, k
+        total += float(g.cost) * model.dt_s
+        soc, t = float(s.soc_next), float(g.t_next_c)
+    assert model.soc_final_min <= soc <= model.soc_final_max
+    assert total == pytest.approx(summ["forward_cost"], rel=1e-9)
+    assert summ["soc_final"] == pytest.approx(soc, abs=1e-12)
 
 
 def test_compare_writes_the_three_strategies_and_resumes(tmp_path):
