@@ -144,7 +144,9 @@ class ExergyHEVEnv(gym.Env):
 
     ## Version History
 
-    * v0: first version.
+    * v0: first version. Dynamics and rewards unchanged since; ``info["constraint"]``
+      names ``p_eng_high`` (no longer ``p_gen_high``) when the engine's limit along the
+      line, below the generator's rating, is the one that binds, as the powertrain does.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
