@@ -7,6 +7,10 @@
   solved and skipped on a rerun with the same inputs, with the comparison figures and
   Table 3;
 - :func:`export_problem`: a problem written as plain arrays with the solver's optimal cost.
+
+Every input is checked before the DP runs: a bad value raises
+:class:`~agents.inputs.InputError` naming its argument (``grid``, ``aux_kw``, ``out``),
+and the output folder must be empty unless ``overwrite`` (then it is emptied first).
 """
 
 from __future__ import annotations
@@ -17,19 +21,34 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from agents.inputs import (
+    InputError,
+    check_out_dir,
+    check_out_file,
+    checked,
+    empty_dir,
+    prepare_out_dir,
+)
 from exms_gym.digest import digest
-from exms_gym.objectives import OBJECTIVES
+from exms_gym.objectives import OBJECTIVES, check_objective
 
 __all__ = [
+    "COSTS",
     "Comparison",
     "Problem",
     "build_problem",
     "compare",
     "export_problem",
     "inputs_key",
+    "problem_axes",
     "solve_mission",
     "solve_problem_file",
 ]
+
+#: the representations of the genset's running costs
+COSTS = ("poly", "table")
 
 
 @dataclass(frozen=True)
@@ -49,44 +68,69 @@ def build_problem(
     """The problem of a shipped ``mission`` or of a ``cycle`` CSV (exactly one of them).
 
     Raises:
-        ValueError: neither or both of ``mission`` and ``cycle`` given (and the errors of
-            the mission, the objective or the costs).
+        ValueError: neither or both of ``mission`` and ``cycle`` given.
+        InputError: a bad objective, costs, auxiliary load, mission or cycle (one the
+            vehicle cannot drive among them), naming the argument.
     """
     from dp_benchmark.problem import PowertrainStageModel
     from exms_gym.demand import compute_demand
-    from exms_gym.missions import load_mission
+    from exms_gym.missions import check_aux_power_kw, load_mission
     from exms_gym.powertrain import Powertrain
 
     if (mission is None) == (cycle is None):
         raise ValueError("give exactly one of a mission name or a cycle file")
+    with checked("objective"):
+        check_objective(objective)
+    if costs not in COSTS:
+        raise InputError("costs", f"unknown costs {costs!r}; expected one of {', '.join(COSTS)}")
+    with checked("aux_kw"):
+        check_aux_power_kw(aux_kw)
+    pt = Powertrain(objective=objective, costs=costs)
     source = mission if mission is not None else cycle
     assert source is not None  # one of them, checked above
-    m = load_mission(source, aux_power_kw=aux_kw)
-    pt = Powertrain(objective=objective, costs=costs)
-    demand = compute_demand(m, pt.cfg)
+    with checked("mission" if mission is not None else "cycle"):
+        m = load_mission(source, aux_power_kw=aux_kw)
+        demand = compute_demand(m, pt.cfg)
     name = mission if mission is not None else Path(source).stem
     return Problem(pt, demand, PowertrainStageModel(pt, demand.p_req_w, demand.dt_s), name)
+
+
+def problem_axes(grid: str | Path, model: Any) -> Any:
+    """The DP grid ``grid`` (a shipped name or a YAML file) resolved against ``model``.
+
+    Raises:
+        InputError: an unknown grid, a bad grid file, or steps and bounds that leave
+            fewer than two points on an axis (argument ``grid``).
+    """
+    from dp_benchmark.grid import load_grid, make_axes
+
+    with checked("grid"):
+        return make_axes(load_grid(grid), model)
 
 
 def solve_mission(
     out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
     aux_kw: float | None = None, objective: str = "fuel", grid: str = "quick",
-    costs: str = "poly", progress: bool = True,
+    costs: str = "poly", progress: bool = True, overwrite: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
     """Solve one problem (see :func:`build_problem`) on ``grid`` and write its
     ``trajectory.csv``, ``summary.json`` and figures into ``out``; returns the summary.
 
     Raises:
+        InputError: a bad input (see :func:`build_problem`, :func:`problem_axes`), or
+            ``out`` a file, not writable, or not empty without ``overwrite``.
         InfeasibleProblemError: the DP finds no feasible control sequence on the grid.
     """
     from agents.reports.dp import write_results
-    from dp_benchmark.grid import load_grid
     from dp_benchmark.results import simulate, summary
     from dp_benchmark.solver import solve
 
+    check_out_dir(out, overwrite=overwrite)
     p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
                       costs=costs)  # fmt: skip
-    sol = solve(p.model, load_grid(grid), progress=progress)
+    axes = problem_axes(grid, p.model)
+    prepare_out_dir(out, overwrite=overwrite)
+    sol = solve(p.model, axes, progress=progress)
     traj = simulate(p.pt, p.demand, sol)
     summ = summary(traj, sol, mission=p.name, objective=objective,
                    aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
@@ -94,18 +138,29 @@ def solve_mission(
     return summ
 
 
-def solve_problem_file(problem: str | Path, out: str | Path, progress: bool = True) -> dict:
+def solve_problem_file(
+    problem: str | Path, out: str | Path, progress: bool = True, overwrite: bool = False
+) -> dict:
     """Solve an exported problem file; write ``p_batt_w.csv`` and ``summary.json`` (the
-    optimal cost next to the one stored in the file) into ``out``; returns the summary."""
+    optimal cost next to the one stored in the file) into ``out``; returns the summary.
+
+    Raises:
+        InputError: the file cannot be read or is not a problem (argument ``problem``),
+            or ``out`` cannot be the results folder.
+    """
     import numpy as np
 
     from dp_benchmark.export import axes_from_arrays, read_problem
     from dp_benchmark.problem import TableStageModel
     from dp_benchmark.solver import solve
 
-    data = read_problem(problem)
-    model = TableStageModel(data)
-    sol = solve(model, axes_from_arrays(data), progress=progress)
+    check_out_dir(out, overwrite=overwrite)
+    with checked("problem"):
+        data = read_problem(problem)
+        model = TableStageModel(data)
+        axes = axes_from_arrays(data)
+    out = prepare_out_dir(out, overwrite=overwrite)
+    sol = solve(model, axes, progress=progress)
     stored = float(np.ravel(data["optimal_cost"])[0]) if "optimal_cost" in data else None
     summ = {
         "problem": str(problem),
@@ -117,8 +172,6 @@ def solve_problem_file(problem: str | Path, out: str | Path, progress: bool = Tr
         "solve_time_s": sol.solve_time_s,
         "grid": sol.axes.summary(model.n_stages),
     }
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     np.savetxt(out / "p_batt_w.csv", sol.p_batt_w, delimiter=",")
     (out / "summary.json").write_text(json.dumps(summ, indent=2))
     return summ
@@ -132,22 +185,29 @@ def export_problem(
     """Write the problem as plain arrays (``.npz`` or ``.mat``, by the suffix of ``out``)
     with the solver's optimal cost on them; returns the file and that cost."""
     from dp_benchmark.export import problem_arrays, write_problem
-    from dp_benchmark.grid import load_grid, make_axes
     from dp_benchmark.problem import TableStageModel
     from dp_benchmark.solver import solve
 
+    check_out_file(out, (".npz", ".mat"))
     p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
                       costs=costs)  # fmt: skip
-    axes = make_axes(load_grid(grid), p.model)
+    axes = problem_axes(grid, p.model)
     arrays = problem_arrays(p.model, axes)
     sol = solve(TableStageModel(arrays), axes, progress=progress, store_policy=False)
     arrays["optimal_cost"] = sol.optimal_cost_grid
     return write_problem(out, arrays), sol.optimal_cost_grid
 
 
-def inputs_key(mission, cycle, aux_kw, objective, grid, costs) -> str:
-    """The key of one solve of :func:`compare`: equal inputs, equal key."""
-    return digest([mission, cycle, aux_kw, objective, grid, costs])
+def inputs_key(p: Problem, axes: Any) -> str:
+    """The key of one solve: a hash of the problem's content (the demand, which holds
+    the cycle and the auxiliary load, the mission's name, the objective and costs), the
+    grid's axes, the vehicle config and the DP solver's source. Equal inputs, equal key;
+    an edited cycle file gives another key under the same path."""
+    from dp_benchmark.source import source_digest
+
+    return digest(np.asarray(p.demand.p_req_w), p.demand.dt_s, p.name, p.pt.objective,
+                  p.pt.costs, axes.soc, axes.temp_c, axes.p_batt_w, p.pt.cfg.digest(),
+                  source_digest())  # fmt: skip
 
 
 @dataclass
@@ -166,14 +226,20 @@ class Comparison:
 def compare(
     out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
     aux_kw: float | None = None, grid: str = "quick", costs: str = "poly",
-    progress: bool = True, log: Callable[[str], None] = print,
+    progress: bool = True, log: Callable[[str], None] = print, overwrite: bool = False,
 ) -> Comparison:  # fmt: skip
     """Solve the three objectives on one mission into ``out/<objective>/`` and draw the
     comparison (Figs. 17–24 counterparts, ``fig24_summary.png``) and ``table3.md``.
 
     Each objective's result is written as soon as it is solved; a rerun skips objectives
-    already solved with the same inputs (the key in their ``summary.json``). An objective
-    the DP refuses as infeasible is logged, left out of the figures and listed in Table 3.
+    already solved with the same inputs (:func:`inputs_key`, in their ``summary.json``).
+    ``out`` may hold only an earlier comparison of the same inputs (``inputs.json``);
+    one of other inputs is refused unless ``overwrite`` (then ``out`` is emptied first).
+    An objective the DP refuses as infeasible is logged, left out of the figures and
+    listed in Table 3.
+
+    Raises:
+        InputError: a bad input, or ``out`` holds other results and not ``overwrite``.
     """
     import pandas as pd
 
@@ -181,13 +247,31 @@ def compare(
     from dp_benchmark.results import machine_name
     from dp_benchmark.solver import InfeasibleProblemError
 
-    base = Path(out)
+    base = check_out_dir(out, overwrite=True)
+    keys = {}
+    for objective in OBJECTIVES:
+        p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
+                          costs=costs)  # fmt: skip
+        keys[objective] = inputs_key(p, problem_axes(grid, p.model))
+    run_key = digest(keys)
+    stamp = base / "inputs.json"
+    if base.is_dir() and any(base.iterdir()):
+        same = stamp.is_file() and json.loads(stamp.read_text()).get("key") == run_key
+        if overwrite:
+            empty_dir(base)
+        elif not same:
+            raise InputError("out", f"the folder {base} holds other results than a comparison "
+                             "of these inputs (a changed cycle, option or model?): choose "
+                             "another folder, or give --overwrite to empty it first")  # fmt: skip
     base.mkdir(parents=True, exist_ok=True)
+    inputs = {"mission": mission, "cycle": None if cycle is None else str(cycle),
+              "aux_kw": aux_kw, "grid": str(grid), "costs": costs}  # fmt: skip
+    stamp.write_text(json.dumps({"key": run_key, "inputs": inputs, "keys": keys}, indent=2))
     result = Comparison()
     trajs = {}
     for objective in OBJECTIVES:
         sub = base / objective
-        key = inputs_key(mission, cycle, aux_kw, objective, grid, costs)
+        key = keys[objective]
         done = sub / "summary.json"
         if done.exists() and json.loads(done.read_text()).get("inputs_key") == key:
             summ = json.loads(done.read_text())
@@ -196,7 +280,7 @@ def compare(
             try:
                 summ = solve_mission(sub, mission=mission, cycle=cycle, aux_kw=aux_kw,
                                      objective=objective, grid=grid, costs=costs,
-                                     progress=progress)  # fmt: skip
+                                     progress=progress, overwrite=True)  # fmt: skip
             except InfeasibleProblemError as err:
                 result.refused[objective] = err
                 log(f"{objective}: {err}")

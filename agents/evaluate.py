@@ -20,7 +20,12 @@ discretization (ΔSOC 0.1 %, ΔP_batt 1 kW) costs the DP some optimality.
 heat_exergy_mj, soc_final, objective_value, objective_value_soc_corrected (kg for fuel,
 MJ for the exergy objectives), gap_to_dp_pct, wall_time_s. Where the DP finds the
 problem infeasible on its grid, its row is left out, the gaps are NaN and ``notes.json``
-(and the report) say why.
+(and the report, and the returned table's ``attrs["notes"]``) say why.
+
+Every input is checked before any run (:func:`check_inputs`): the policy names (each
+known, none twice, a model file that exists), the objectives, the missions (readable,
+drivable by the vehicle), the grid and the output folder, which must be empty unless
+``overwrite`` (then it is emptied first), so that it never mixes two evaluations.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.inputs import InputError, check_out_dir, checked, prepare_out_dir
 from agents.policies.interface import Policy, PolicyError
 from agents.policies.rollout import Trajectory, make_env, replay, simulate
 from exms_gym.digest import digest
@@ -42,6 +48,7 @@ __all__ = [
     "BUILTIN_POLICIES",
     "DPReference",
     "RESULT_COLUMNS",
+    "check_inputs",
     "dp_reference",
     "evaluate",
     "make_policy",
@@ -173,6 +180,58 @@ def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | Non
     }
 
 
+def _check_policies(policies: list[str], objectives: list[str]) -> None:
+    from agents.policies.rl import shipped_policy_dir
+
+    expected = f"expected some of {', '.join(BUILTIN_POLICIES)} or FILE.zip"
+    if not policies:
+        raise InputError("policies", f"no policy given; {expected}")
+    for i, name in enumerate(policies):
+        if name in policies[:i]:
+            raise InputError("policies", f"policy {name!r} is given twice")
+        if name in ("ppo", "sac"):
+            for objective in objectives:
+                model = shipped_policy_dir(name, objective) / "model.zip"
+                if not model.is_file():
+                    raise InputError("policies", f"no shipped {name.upper()} model for "
+                                     f"{objective} ({model})")  # fmt: skip
+        elif name.endswith(".zip") or Path(name).is_dir():
+            model = Path(name) if name.endswith(".zip") else Path(name) / "model.zip"
+            if not model.is_file():
+                raise InputError("policies", f"no trained model at {model}")
+        elif name not in BUILTIN_POLICIES:
+            raise InputError("policies", f"unknown policy {name!r}; {expected}")
+
+
+def check_inputs(policies: list[str], missions: list[str], objectives: list[str],
+                 grid: str = "quick") -> None:  # fmt: skip
+    """Refuse, before any run, a bad policy, mission, objective or grid.
+
+    Raises:
+        InputError: naming the argument (``policies``, ``missions``, ``objectives``,
+            ``grid``); a mission the vehicle cannot drive among them.
+    """
+    from dp_benchmark.grid import load_grid
+    from exms_gym.config import load_vehicle_config
+    from exms_gym.env_missions import check_bounds, load_demand
+
+    if not objectives:
+        raise InputError("objectives", f"no objective given; expected some of {OBJECTIVES}")
+    for o in objectives:
+        if o not in OBJECTIVES:
+            raise InputError("objectives", f"unknown objective {o!r}; expected one of "
+                             f"{', '.join(OBJECTIVES)}")  # fmt: skip
+    _check_policies(policies, objectives)
+    if not missions:
+        raise InputError("missions", "no mission given")
+    cfg = load_vehicle_config()
+    for mission in missions:
+        with checked("missions"):
+            check_bounds(*load_demand(mission, cfg, None))
+    with checked("grid"):
+        load_grid(grid)
+
+
 def evaluate(
     policies: list[str],
     missions: list[str],
@@ -182,19 +241,25 @@ def evaluate(
     grid: str = "quick",
     figures: bool = True,
     progress: bool = True,
+    overwrite: bool = False,
 ):
     """Run every policy on every mission and objective; write results.csv, trajectories,
-    figures and report.html into ``out``. Returns the results as a DataFrame."""
+    figures and report.html into ``out``. Returns the results as a DataFrame, whose
+    ``attrs["notes"]`` is ``notes.json`` (with ``dp_failed``: the DP references the DP
+    found infeasible, their gaps left NaN).
+
+    Raises:
+        InputError: a bad input (:func:`check_inputs`), or ``out`` is a file, cannot be
+            written, or is not empty and not ``overwrite``.
+    """
     import pandas as pd
 
     from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
-    for o in objectives:
-        if o not in OBJECTIVES:
-            raise PolicyError(f"unknown objective {o!r}; expected one of {OBJECTIVES}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_out_dir(out, overwrite=overwrite)
+    check_inputs(policies, missions, objectives, grid)
+    out = prepare_out_dir(out, overwrite=overwrite)
     rows: list[dict] = []
     notes: dict[str, Any] = {"grid": grid, "tuned": {}}
     trajs: dict[tuple[str, str], list[Trajectory]] = {}
@@ -245,9 +310,11 @@ def evaluate(
                     print(
                         f"{name:>20} {objective:>18} {tr.policy:>15}: {j_c:.4f}, gap {gap:+.2f} %"
                     )
-            trajs[(name, objective)] = runs
-            _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", runs)
+            if runs:
+                trajs[(name, objective)] = runs
+                _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", runs)
     df = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+    df.attrs["notes"] = notes
     df.to_csv(out / "results.csv", index=False)
     (out / "notes.json").write_text(json.dumps(notes, indent=2))
     if figures:

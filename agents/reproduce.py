@@ -13,6 +13,10 @@ config hash, model code version, package version, grid, horizon) is unchanged:
 
 This module decides what to run and what is up to date; the solves are
 :mod:`agents.dp_runs`, the pages and figures :mod:`agents.reports`.
+
+The output folder is its own: a rerun resumes into it (``reproduce.json`` marks it); a
+folder holding anything else is refused, and ``overwrite`` starts over (the folder is
+emptied first). The grid and the horizon are checked before any part runs.
 """
 
 from __future__ import annotations
@@ -74,8 +78,14 @@ def reproduce(
     missions: tuple[str, ...] = MUNSON,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    overwrite: bool = False,
 ) -> Path:
-    """Run every part into ``out`` and write ``out/index.html``; return its path."""
+    """Run every part into ``out`` and write ``out/index.html``; return its path.
+
+    Raises:
+        InputError: a bad grid or horizon, or ``out`` a file, not writable, or holding
+            something other than an earlier reproduction (unless ``overwrite``).
+    """
     from agents.dp_runs import solve_mission
     from agents.reports.dp import bars, comparison_figures, power_split
     from agents.reports.maps import write_maps
@@ -84,8 +94,7 @@ def reproduce(
     from dp_benchmark.solver import InfeasibleProblemError
     from exms_gym.config import load_vehicle_config_with_sources
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _own_folder(Path(out), grid, horizon_s, missions, overwrite)
     t_all = time.perf_counter()
 
     stamp = _stamp(part="maps")
@@ -123,7 +132,8 @@ def reproduce(
         else:
             try:
                 summ = solve_mission(folder, cycle=str(mission_files[name]), objective=obj,
-                                     grid=grid, costs=costs, progress=progress)  # fmt: skip
+                                     grid=grid, costs=costs, progress=progress,
+                                     overwrite=True)  # fmt: skip
             except InfeasibleProblemError as err:
                 failures[(name, obj, costs)] = str(err)
                 log(f"dp {name} {obj} ({costs}): refused, {err}")
@@ -157,6 +167,39 @@ def reproduce(
     )  # fmt: skip
     log(f"report: {page} ({time.perf_counter() - t_all:.0f} s in all)")
     return page
+
+
+_MARK = "reproduce.json"
+
+
+def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool) -> Path:
+    """Check the inputs and the folder before any part runs; mark the folder as ours."""
+    from agents.inputs import InputError, check_out_dir, checked, empty_dir
+    from dp_benchmark.grid import load_grid
+    from exms_gym.missions import list_missions
+
+    if horizon_s is not None and (
+        isinstance(horizon_s, bool) or not isinstance(horizon_s, int) or horizon_s < 1
+    ):
+        raise InputError("horizon_s", f"the horizon must be a whole number of seconds >= 1, "
+                         f"got {horizon_s!r}")  # fmt: skip
+    with checked("grid"):
+        load_grid(grid)
+    unknown = [m for m in missions if m not in list_missions()]
+    if unknown:
+        raise InputError("missions", f"unknown missions {unknown}")
+    check_out_dir(out, overwrite=True)
+    ours = (out / _MARK).is_file() or (out / "maps" / "stamp.json").is_file()
+    if out.is_dir() and any(out.iterdir()):
+        if overwrite:
+            empty_dir(out)
+        elif not ours:
+            raise InputError("out", f"the folder {out} is not empty and holds no earlier "
+                             "reproduction to resume: choose another folder, or give "
+                             "--overwrite to empty it first")  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    (out / _MARK).write_text(json.dumps({"version": __version__}))
+    return out
 
 
 def _mission_figure(csv: Path, name: str, folder: Path) -> dict[str, float]:
@@ -194,7 +237,8 @@ def _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log) -> pd
             for obj in OBJECTIVES:
                 target = out / "policies" / f"{algo}-{obj}"
                 log(f"train {algo} {obj} into {target}")
-                train(algo, obj, target, seed=0, resume=(target / "model.zip").is_file())
+                resume = (target / "model.zip").is_file()  # else: start over
+                train(algo, obj, target, seed=0, resume=resume, overwrite=not resume)
         policies = [p for p in policies if p not in ("ppo", "sac")]
     rows = []
     for obj in OBJECTIVES:
@@ -209,6 +253,7 @@ def _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log) -> pd
                 folder / obj,
                 grid=grid,
                 progress=False,
+                overwrite=True,  # this part is made again: what an earlier try left goes
             )  # fmt: skip
         )
     df = pd.concat(rows, ignore_index=True)

@@ -38,17 +38,22 @@ import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.inputs import InputError, prepare_out_dir
 from agents.policies.rl import load_algo
 from exms_gym import ENV_ID
 from exms_gym.config import config_path
 
-__all__ = ["DPGapCallback", "TrainError", "load_hyperparams", "train"]
+__all__ = ["DPGapCallback", "TrainError", "TrainInputError", "load_hyperparams", "train"]
 
 AGENT_CONFIG_DIR = config_path("agents")
 
 
 class TrainError(ValueError):
     """Bad training arguments or hyperparameter file."""
+
+
+class TrainInputError(InputError, TrainError):
+    """A bad argument of :func:`train`, named (``argument``)."""
 
 
 # --- hyperparameters -------------------------------------------------------------------
@@ -214,6 +219,7 @@ def train(
     progress_bar: bool = True,
     tensorboard: bool = True,
     command: str | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Train ``algo`` on ``objective`` and save it in ``out``; returns the ``meta.json``.
 
@@ -223,24 +229,26 @@ def train(
         eval_mission: the mission of the DP-gap callback (default: the first mission);
             ``eval_freq`` in steps (default: two episodes' worth across all envs, 0 = off).
         resume: continue from ``out/model.zip`` (and its normalization, replay buffer).
+        overwrite: empty a non-empty ``out`` first (without it, and without ``resume``,
+            a non-empty ``out`` is refused).
+
+    Raises:
+        InputError: a bad argument, named; every one is checked before training.
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from exms_gym.objectives import OBJECTIVES
-
     algo = algo.lower()
-    cls = load_algo(algo)
-    if objective not in OBJECTIVES:
-        raise TrainError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
     missions = list(missions or ["munson-slope"])
-    hp = load_hyperparams(algo, hyperparams)
+    hp = _check_inputs(algo, objective, out, missions, timesteps, hyperparams, resume,
+                       eval_mission, eval_freq, dp_grid, overwrite)  # fmt: skip
+    cls = load_algo(algo)
     total = int(timesteps if timesteps is not None else hp["n_timesteps"])
-    if total <= 0:
-        raise TrainError(f"timesteps must be positive; got {total}")
     out = Path(out)
+    if overwrite:
+        prepare_out_dir(out, overwrite=True)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     set_random_seed(seed)
@@ -254,8 +262,6 @@ def train(
     kwargs = {k: v for k, v in hp.items() if k not in own}
     model_file = out / "model.zip"
     if resume:
-        if not model_file.is_file():
-            raise TrainError(f"--resume: no model at {model_file}")
         if norm:
             venv = VecNormalize.load(str(out / "vecnormalize.pkl"), venv)
             venv.training = True
@@ -324,6 +330,50 @@ def train(
     }
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     return meta
+
+
+def _check_inputs(algo, objective, out, missions, timesteps, hyperparams, resume,
+                  eval_mission, eval_freq, dp_grid, overwrite) -> dict[str, Any]:  # fmt: skip
+    """Every argument of :func:`train` checked, before any work; the hyperparameters."""
+    try:
+        return _checked_inputs(algo, objective, out, missions, timesteps, hyperparams, resume,
+                               eval_mission, eval_freq, dp_grid, overwrite)  # fmt: skip
+    except InputError as err:
+        raise TrainInputError(err.argument, err.what) from None
+
+
+def _checked_inputs(algo, objective, out, missions, timesteps, hyperparams, resume,
+                    eval_mission, eval_freq, dp_grid, overwrite) -> dict[str, Any]:  # fmt: skip
+    from agents.inputs import check_out_dir, checked
+    from agents.policies.rl import ALGOS
+    from dp_benchmark.grid import load_grid
+    from exms_gym.config import load_vehicle_config
+    from exms_gym.env_missions import check_bounds, load_demand
+    from exms_gym.objectives import OBJECTIVES
+
+    if algo not in ALGOS:
+        raise InputError("algo", f"unknown algorithm {algo!r}; expected one of {', '.join(ALGOS)}")
+    if objective not in OBJECTIVES:
+        raise InputError("objective", f"unknown objective {objective!r}; expected one of "
+                         f"{', '.join(OBJECTIVES)}")  # fmt: skip
+    with checked("hyperparams"):
+        hp = load_hyperparams(algo, hyperparams)
+    if timesteps is not None and (isinstance(timesteps, bool) or timesteps <= 0):
+        raise InputError("timesteps", f"timesteps must be a whole number > 0, got {timesteps!r}")
+    if eval_freq is not None and (isinstance(eval_freq, bool) or eval_freq < 0):
+        raise InputError("eval_freq", f"eval_freq must be >= 0 (0: off), got {eval_freq!r}")
+    cfg = load_vehicle_config()
+    for m in [*missions, *([eval_mission] if eval_mission else [])]:
+        with checked("missions"):
+            check_bounds(*load_demand(m, cfg, None))
+    with checked("dp_grid"):
+        load_grid(dp_grid)
+    if resume and overwrite:
+        raise InputError("resume", "resume and overwrite exclude each other")
+    out = check_out_dir(out, overwrite=resume or overwrite)
+    if resume and not (out / "model.zip").is_file():
+        raise InputError("resume", f"no model at {out / 'model.zip'} to resume from")
+    return hp
 
 
 def _jsonable(x: Any) -> Any:

@@ -11,6 +11,7 @@ user's own) can be checked against it. ``.mat`` files are written by
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -84,21 +85,42 @@ def write_problem(path: str | Path, arrays: dict[str, Any]) -> Path:
 def read_problem(path: str | Path) -> dict[str, np.ndarray]:
     """Read a problem file written by :func:`write_problem` (or by another tool, same keys)."""
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise ProblemError(f"no problem file {path}")
-    if path.suffix == ".npz":
-        with np.load(path) as f:
-            data = {k: f[k] for k in f.files}
-    elif path.suffix == ".mat":
-        from scipy.io import loadmat
-
-        data = {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
-    else:
+    if path.suffix not in (".npz", ".mat"):
         raise ProblemError(f"unknown problem file type {path.suffix!r}; use .npz or .mat")
+    try:
+        data = _load_arrays(path)
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as err:
+        what = " ".join(str(err).split()) or type(err).__name__
+        raise ProblemError(f"{path}: not a readable {path.suffix} problem file ({what})") from None
+    if not isinstance(data, dict):
+        raise ProblemError(f"{path}: not a {path.suffix} file of named arrays")
     missing = [k for k in PROBLEM_KEYS if k not in data and k != "optimal_cost"]
     if missing:
         raise ProblemError(f"{path}: problem file misses {missing}")
     return data
+
+
+def _load_arrays(path: Path) -> Any:
+    if path.suffix == ".npz":
+        try:
+            f = np.load(path)  # no pickles: a file of Python objects is refused
+        except ValueError as err:
+            if "pickled" in str(err):
+                raise ValueError("not a NumPy .npz archive") from None
+            raise
+        if not isinstance(f, np.lib.npyio.NpzFile):
+            raise ValueError("one array, not an archive of named arrays")
+        with f:
+            return {k: f[k] for k in f.files}
+    from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
+
+    try:
+        return {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
+    except MatReadError as err:
+        raise ValueError(str(err)) from None
 
 
 def axes_from_arrays(data: dict[str, Any]):

@@ -22,9 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from exms_gym.config import config_path
+from exms_gym.config import config_path, read_yaml
 
 _KEYS = (
     "d_soc",
@@ -61,7 +60,9 @@ class DPGrid:
     def __post_init__(self) -> None:
         for key in ("d_soc", "d_temp_c", "d_p_batt_w"):
             v = getattr(self, key)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not (
+                isinstance(v, int | float) and math.isfinite(v) and v > 0
+            ):
                 raise GridError(f"grid step {key} must be a positive finite number, got {v!r}")
         for lo, hi in (
             ("soc_min", "soc_max"),
@@ -70,8 +71,10 @@ class DPGrid:
         ):
             a, b = getattr(self, lo), getattr(self, hi)
             for key, v in ((lo, a), (hi, b)):
-                if v is not None and not math.isfinite(v):
-                    raise GridError(f"grid bound {key} must be finite, got {v!r}")
+                if v is not None and (
+                    isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+                ):
+                    raise GridError(f"grid bound {key} must be a finite number, got {v!r}")
             if a is not None and b is not None and not a < b:
                 raise GridError(f"grid bounds need {lo} < {hi}, got {a} and {b}")
 
@@ -105,14 +108,15 @@ class GridAxes:
         }
 
 
-def uniform_axis(lo: float, hi: float, step: float, name: str) -> np.ndarray:
-    """Points lo, lo + step, ..., ending at hi (hi is on the axis up to 1e-9 of a step)."""
+def uniform_axis(lo: float, hi: float, step: float, name: str, key: str = "step") -> np.ndarray:
+    """Points lo, lo + step, ..., ending at hi (hi is on the axis up to 1e-9 of a step);
+    ``key`` names the step in the error."""
     n = (hi - lo) / step
     n_int = round(n)
     if abs(n - n_int) > 1e-6:
         n_int = math.floor(n + 1e-9)
     if n_int < 1:
-        raise GridError(f"{name} axis [{lo}, {hi}] with step {step} has fewer than 2 points")
+        raise GridError(f"{name} axis [{lo}, {hi}] with {key} = {step} has fewer than 2 points")
     return lo + step * np.arange(n_int + 1, dtype=np.float64)
 
 
@@ -120,7 +124,7 @@ def control_axis(p_min_w: float, p_max_w: float, step_w: float) -> np.ndarray:
     """Battery-power axis on multiples of the step (so that P_batt = 0 is a control)."""
     lo = math.ceil(p_min_w / step_w - 1e-9) * step_w
     hi = math.floor(p_max_w / step_w + 1e-9) * step_w
-    return uniform_axis(lo, hi, step_w, "p_batt_w")
+    return uniform_axis(lo, hi, step_w, "p_batt_w", "d_p_batt_w")
 
 
 def make_axes(grid: DPGrid, model: Any) -> GridAxes:
@@ -153,8 +157,8 @@ def make_axes(grid: DPGrid, model: Any) -> GridAxes:
             f"{model.t_gen_initial_c} °C"
         )
     return GridAxes(
-        soc=uniform_axis(soc_lo, soc_hi, grid.d_soc, "soc"),
-        temp_c=uniform_axis(t_lo, t_hi, grid.d_temp_c, "temp_c"),
+        soc=uniform_axis(soc_lo, soc_hi, grid.d_soc, "soc", "d_soc"),
+        temp_c=uniform_axis(t_lo, t_hi, grid.d_temp_c, "temp_c", "d_temp_c"),
         p_batt_w=control_axis(pb_lo, pb_hi, grid.d_p_batt_w),
         grid=grid,
     )
@@ -169,7 +173,9 @@ def load_grid(name_or_path: str | Path) -> DPGrid:
     if not path.exists():
         shipped = sorted(p.stem for p in config_path("dp").glob("*.yaml"))
         raise GridError(f"no grid {str(name_or_path)!r}: not a file and not one of {shipped}")
-    data = yaml.safe_load(path.read_text()) or {}
+    if path.is_dir():
+        raise GridError(f"{path}: a folder, not a grid file")
+    data = read_yaml(path.read_bytes(), path, GridError) or {}
     if not isinstance(data, dict):
         raise GridError(f"{path}: a grid file must be a mapping of {_KEYS}")
     unknown = sorted(set(data) - set(_KEYS))
@@ -178,11 +184,13 @@ def load_grid(name_or_path: str | Path) -> DPGrid:
     missing = [k for k in ("d_soc", "d_temp_c", "d_p_batt_w") if k not in data]
     if missing:
         raise GridError(f"{path}: missing grid keys {missing}")
+    for k in _KEYS:
+        v = data.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)):
+            raise GridError(f"{path}: grid value {k} must be a number, got {v!r}")
+    # Any: a step given as null stays None here and is refused by DPGrid's own check
+    values: dict[str, Any] = {k: (None if data.get(k) is None else float(data[k])) for k in _KEYS}
     try:
-        # Any: a step given as null stays None here and is refused by DPGrid's own check
-        values: dict[str, Any] = {
-            k: (None if data.get(k) is None else float(data[k])) for k in _KEYS
-        }
-    except (TypeError, ValueError) as err:
-        raise GridError(f"{path}: grid values must be numbers ({err})") from None
-    return DPGrid(**values, name=path.stem)
+        return DPGrid(**values, name=path.stem)
+    except GridError as err:
+        raise GridError(f"{path}: {err}") from None

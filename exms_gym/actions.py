@@ -26,6 +26,8 @@ __all__ = [
     "ActionMap",
     "Replay",
     "check_action",
+    "is_real",
+    "is_real_array",
     "replay_p_batt",
 ]
 
@@ -70,16 +72,34 @@ class ActionMap(NamedTuple):
                           self.p_gen_max_w)  # fmt: skip
 
 
+def is_real(value: Any) -> bool:
+    """Whether ``value`` is one real number: a Python or numpy int or float, not a bool."""
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
+def is_real_array(values: Any) -> bool:
+    """Whether ``values`` holds real numbers only: a numpy integer or float dtype, or
+    Python ints and floats (no bool, complex, text or object; not ragged)."""
+    try:
+        return np.asarray(values).dtype.kind in "iuf"
+    except ValueError:  # a ragged sequence
+        return False
+
+
 def check_action(action: Any) -> float:
-    """The action as a float in [−1, 1]; NaN, infinite or out-of-range values raise.
+    """The action as a float in [−1, 1]; NaN, infinite or out-of-range values raise, as do
+    a bool, a complex number, text, or more than one number.
 
     Raises:
         ValueError: naming the action and the space.
     """
-    try:
-        a = float(action[0]) if np.ndim(action) > 0 and np.size(action) == 1 else float(action)
-    except (TypeError, ValueError, IndexError):
-        raise ValueError(f"action must be one number in [-1, 1], got {action!r}") from None
+    real = is_real_array(action)
+    value = np.asarray(action).reshape(-1)[0] if real and np.size(action) == 1 else action
+    if not is_real(value):
+        raise ValueError(f"action must be one real number in [-1, 1], got {action!r}")
+    a = float(value)
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {a}")
     if a < -1.0 - ACTION_TOL or a > 1.0 + ACTION_TOL:

@@ -5,11 +5,14 @@ A vehicle file (``configs/vehicle/m_atv.yaml``) is a tree of sections whose leav
 says where it comes from. :func:`load_vehicle_config` strips the sources into a flat
 ``{key path: source}`` mapping and validates the values with pydantic. Anything a model
 cannot use is refused with :class:`ConfigError`, whose message names the file and the key
-path: an unknown or missing key, a wrong type, or a physically impossible value.
+path: an unknown or missing key, a wrong type (a boolean or a quoted number where a
+number belongs), a value that is not finite (``.inf``, ``.nan``), or a physically
+impossible value. The file must be UTF-8 text.
 """
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -68,7 +71,8 @@ DEFAULT_VEHICLE = config_path("vehicle", "m_atv.yaml")
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    # strict: no bool for a number, no text for a number; finite numbers only
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 def _strictly_increasing(name: str, xs: tuple[float, ...]) -> None:
@@ -291,7 +295,8 @@ def _split_leaves(node: Any, path: str, sources: dict[str, str], file: Path) -> 
     """Replace every ``{value, source}`` leaf by its value, collecting the sources."""
     if isinstance(node, dict) and set(node) == {"value", "source"}:
         sources[path] = str(node["source"])
-        return node["value"]
+        value = node["value"]
+        return tuple(value) if isinstance(value, list) else value
     if isinstance(node, dict) and "value" in node:
         extra = sorted(set(node) - {"value", "source"})
         missing = sorted({"value", "source"} - set(node))
@@ -308,17 +313,25 @@ def _split_leaves(node: Any, path: str, sources: dict[str, str], file: Path) -> 
     raise ConfigError(f"{file}: {path}: expected a section or a {{value, source}} leaf")
 
 
+_SHOWN_ERRORS = 4
+
+
 def _format_errors(file: Path, err: ValidationError) -> str:
-    lines = []
+    """One line: the file, then each error's key path and what is wrong with it."""
+    parts = []
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
         if e["type"] == "extra_forbidden":
-            lines.append(f"{file}: {loc}: unknown key")
+            parts.append(f"{loc}: unknown key")
         elif e["type"] == "missing":
-            lines.append(f"{file}: {loc}: missing key")
+            parts.append(f"{loc}: missing key")
+        elif e["type"] == "value_error":  # a check across keys: its message names them
+            parts.append(f"{loc}: {e['msg'].removeprefix('Value error, ')}")
         else:
-            lines.append(f"{file}: {loc}: {e['msg']} (got {e.get('input')!r})")
-    return "invalid vehicle configuration:\n  " + "\n  ".join(lines)
+            parts.append(f"{loc}: {e['msg']} (got {e.get('input')!r})")
+    more = len(parts) - _SHOWN_ERRORS
+    shown = "; ".join(parts[:_SHOWN_ERRORS]) + (f"; and {more} more" if more > 0 else "")
+    return f"{file}: invalid vehicle configuration: {shown}"
 
 
 def parse_vehicle_config(
@@ -337,7 +350,8 @@ def parse_vehicle_config(
     return cfg, sources
 
 
-_CACHE: dict[Path, tuple[VehicleConfig, dict[str, str]]] = {}
+# keyed by the file's content, so that an edited file is read again
+_CACHE: dict[bytes, tuple[VehicleConfig, dict[str, str]]] = {}
 
 
 def load_vehicle_config_with_sources(
@@ -346,15 +360,47 @@ def load_vehicle_config_with_sources(
     """Load a vehicle file (default: the M-ATV) with its ``{key path: source}`` mapping."""
     file = Path(path) if path is not None else DEFAULT_VEHICLE
     file = file.resolve()
-    if file not in _CACHE:
-        if not file.is_file():
-            raise ConfigError(f"{file}: no such vehicle configuration file")
-        try:
-            data = yaml.safe_load(file.read_text())
-        except yaml.YAMLError as err:
-            raise ConfigError(f"{file}: not valid YAML: {err}") from None
-        _CACHE[file] = parse_vehicle_config(data, file)
-    return _CACHE[file]
+    if not file.is_file():
+        raise ConfigError(f"{file}: no such vehicle configuration file")
+    raw = file.read_bytes()
+    key = bytes(file) + b"\x00" + raw
+    if key not in _CACHE:
+        _CACHE[key] = parse_vehicle_config(read_yaml(raw, file, ConfigError), file)
+    return _CACHE[key]
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML's safe loader that also reads ``1e6`` and ``43.0e6`` as numbers (YAML 1.2),
+    where YAML 1.1 asks for a dot and a signed exponent (``1.0e+6``)."""
+
+    yaml_implicit_resolvers = {
+        k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def read_yaml(raw: bytes, file: Path | str, error: type[ValueError] = ConfigError) -> Any:
+    """The YAML document in ``raw`` (UTF-8 text); ``error`` names the file and, for a
+    syntax error, the line and column. Numbers in scientific notation are numbers
+    (``1e6``, ``43.0e6``), whatever the sign of their exponent."""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise error(f"{file}: not UTF-8 text (byte 0x{raw[err.start]:02x} at offset "
+                    f"{err.start})") from None  # fmt: skip
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        what = getattr(err, "problem", None) or type(err).__name__
+        raise error(f"{file}: not valid YAML{where}: {what}") from None
 
 
 def load_vehicle_config(path: Path | str | None = None) -> VehicleConfig:

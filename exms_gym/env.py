@@ -11,12 +11,13 @@ the mission tables in :mod:`exms_gym.env_missions` and the action map in
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from exms_gym.actions import check_action
+from exms_gym.actions import check_action, is_real
 from exms_gym.env_core import EnvCore
 from exms_gym.env_kernel import (
     INFO_KEYS,
@@ -132,6 +133,11 @@ class ExergyHEVEnv(gym.Env):
     * ``exergy_terms``: add every component's exergy terms to ``info`` (slow).
     * ``render_mode``: ``None``, ``"rgb_array"`` (a dashboard) or ``"human"``.
     * ``powertrain``: a prebuilt :class:`Powertrain` of the same objective and costs.
+    * ``cfg``: the vehicle, a :class:`~exms_gym.config.VehicleConfig` or the path of a
+      vehicle YAML file (validated: ``ConfigError`` names the key); default the M-ATV.
+
+    ``reset`` takes no ``options`` (``None`` or an empty mapping); any other value raises
+    ``ValueError``, as does an argument of the wrong type (a bool for a number, text).
 
     >>> import gymnasium as gym, exms_gym
     >>> env = gym.make("ExergyHEV-v0", objective="fuel")
@@ -174,6 +180,10 @@ class ExergyHEVEnv(gym.Env):
 
     # -- gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be None or a mapping, got {options!r}")
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; ExergyHEV-v0 takes none")
         super().reset(seed=seed)
         self.core.draw_start(self.np_random, self._st[0])
         self.core.observe(self._st, self._obs)
@@ -188,6 +198,8 @@ class ExergyHEVEnv(gym.Env):
 
     def step_p_batt(self, p_batt_w: float):
         """One step with the battery power P_batt (W) given instead of the action."""
+        if not is_real(p_batt_w):
+            raise ValueError(f"p_batt_w must be a number (W), got {p_batt_w!r}")
         p = float(p_batt_w)
         if not math.isfinite(p):
             raise ValueError(f"p_batt_w must be finite, got {p}")

@@ -17,7 +17,8 @@ from types import MappingProxyType
 import numpy as np
 from gymnasium import spaces
 
-from exms_gym.actions import ActionMap
+from exms_gym.actions import ActionMap, is_real
+from exms_gym.config import VehicleConfig, load_vehicle_config
 from exms_gym.env_kernel import S_K, S_OFF, EnvParams, observe_batch, step_batch
 from exms_gym.env_missions import as_mission_list, check_bounds, load_demand, mission_observations
 from exms_gym.objectives import check_objective
@@ -57,11 +58,16 @@ class EnvCore:
         reward_scale: float | None = None,
         reward_weights: dict[str, float] | None = None,
         powertrain: Powertrain | None = None,
-        cfg=None,
+        cfg: VehicleConfig | str | Path | None = None,
     ):
         check_objective(objective)
         if costs not in ("poly", "table"):
             raise ValueError(f"unknown costs {costs!r}; expected 'poly' or 'table'")
+        if isinstance(cfg, str | Path):
+            cfg = load_vehicle_config(cfg)  # ConfigError names the file and the key
+        elif cfg is not None and not isinstance(cfg, VehicleConfig):
+            raise ValueError(f"cfg must be a VehicleConfig or the path of a vehicle YAML file, "
+                             f"got {cfg!r}")  # fmt: skip
         if powertrain is None:
             powertrain = Powertrain(cfg, objective=objective, costs=costs)
         elif powertrain.objective != objective or powertrain.costs != costs:
@@ -69,12 +75,15 @@ class EnvCore:
                 f"powertrain is for ({powertrain.objective!r}, {powertrain.costs!r}), "
                 f"the environment for ({objective!r}, {costs!r})"
             )
+        elif cfg is not None and cfg.digest() != powertrain.cfg.digest():
+            raise ValueError("cfg and powertrain describe different vehicles; give one of them")
         pt = self.pt = powertrain
         self.objective, self.costs = objective, costs
 
-        if isinstance(soc_initial, int | float) and not isinstance(soc_initial, bool):
+        if is_real(soc_initial):
             lo = hi = float(soc_initial)
-        elif isinstance(soc_initial, Sequence) and len(soc_initial) == 2:
+        elif (isinstance(soc_initial, Sequence) and not isinstance(soc_initial, str)
+              and len(soc_initial) == 2 and all(is_real(x) for x in soc_initial)):  # fmt: skip
             lo, hi = float(soc_initial[0]), float(soc_initial[1])
         else:
             raise ValueError(f"soc_initial must be a number or a (low, high) pair, got "
@@ -85,6 +94,8 @@ class EnvCore:
                 f"[{pt.soc_min}, {pt.soc_max}] (low <= high)"
             )
         self.soc_range = (lo, hi)
+        if t_gen_initial_c is not None and not is_real(t_gen_initial_c):
+            raise ValueError(f"t_gen_initial_c must be a number (C), got {t_gen_initial_c!r}")
         t0 = pt.t0_c if t_gen_initial_c is None else float(t_gen_initial_c)
         if not (math.isfinite(t0) and pt.t0_c <= t0 <= pt.t_gen_max_c):
             raise ValueError(
@@ -93,10 +104,9 @@ class EnvCore:
             )
         self.t_gen_initial_c = t0
 
-        hz = tuple(preview_horizons_s)
+        hz = tuple(preview_horizons_s) if isinstance(preview_horizons_s, Sequence) else ()
         if not hz or any(
-            not (isinstance(h, int | float) and math.isfinite(h) and h >= 1 and h == int(h))
-            for h in hz
+            not (is_real(h) and math.isfinite(h) and h >= 1 and h == int(h)) for h in hz
         ):
             raise ValueError(
                 f"preview_horizons_s must be a non-empty list of whole seconds >= 1, got "
@@ -105,23 +115,25 @@ class EnvCore:
         self.preview_horizons_s = tuple(int(h) for h in hz)
 
         scale = REWARD_SCALE[objective] if reward_scale is None else reward_scale
-        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0.0):
+        if not (is_real(scale) and math.isfinite(scale) and scale > 0.0):
             raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
         self.reward_scale = float(scale)
         weights = dict(DEFAULT_WEIGHTS)
+        if reward_weights is not None and not isinstance(reward_weights, Mapping):
+            raise ValueError(f"reward_weights must be a mapping of {tuple(weights)} to numbers, "
+                             f"got {reward_weights!r}")  # fmt: skip
         for key, val in (reward_weights or {}).items():
             if key not in DEFAULT_WEIGHTS:
                 raise ValueError(f"unknown reward weight {key!r}; expected {tuple(weights)}")
-            if not (isinstance(val, int | float) and math.isfinite(val)):
+            if not (is_real(val) and math.isfinite(val)):
                 raise ValueError(f"reward weight {key!r} must be a finite number, got {val!r}")
             weights[key] = float(val)
         self.reward_weights = weights
 
         # missions: demand and observation tables, concatenated
         if aux_power_kw is not None and not (
-            isinstance(aux_power_kw, int | float) and math.isfinite(aux_power_kw)
-            and aux_power_kw >= 0
-        ):  # fmt: skip
+            is_real(aux_power_kw) and math.isfinite(aux_power_kw) and aux_power_kw >= 0
+        ):
             raise ValueError(f"aux_power_kw must be a finite number >= 0, got {aux_power_kw!r}")
         names, p_reqs, mobs, offsets, steps = [], [], [], [], []
         off = 0

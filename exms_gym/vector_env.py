@@ -21,6 +21,7 @@ seeds its sub-environments, so that the batch equals N single environments seede
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -28,11 +29,18 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from exms_gym.actions import ACTION_TOL
+from exms_gym.actions import ACTION_TOL, is_real, is_real_array
 from exms_gym.env_core import EnvCore
 from exms_gym.env_kernel import INFO_KEYS, N_OUT, N_STATE, OUT_REWARD, S_K, S_N
 
 __all__ = ["ExergyHEVVectorEnv"]
+
+
+def _dtype_name(values: Any) -> str:
+    try:
+        return str(np.asarray(values).dtype)
+    except ValueError:
+        return "ragged"
 
 
 class ExergyHEVVectorEnv(VectorEnv):
@@ -48,10 +56,12 @@ class ExergyHEVVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  render_mode: str | None = None, **kwargs):  # fmt: skip
-        if not isinstance(num_envs, int | np.integer) or num_envs < 1:
+        if not is_real(num_envs) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if max_episode_steps is not None and (
-            not isinstance(max_episode_steps, int | np.integer) or max_episode_steps < 1
+            not is_real(max_episode_steps)
+            or not isinstance(max_episode_steps, int | np.integer)
+            or max_episode_steps < 1
         ):
             raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got "
                              f"{max_episode_steps!r}")  # fmt: skip
@@ -81,12 +91,21 @@ class ExergyHEVVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
-        elif isinstance(seed, int | np.integer):
+        elif is_real(seed) and isinstance(seed, int | np.integer):
             seeds = [int(seed) + i for i in range(n)]
-        else:
+        elif isinstance(seed, list | tuple) and all(
+            s is None or (is_real(s) and isinstance(s, int | np.integer)) for s in seed
+        ):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"seed must be an int or a list of {n} seeds, got {len(seeds)}")
+        else:
+            raise ValueError(f"seed must be None, an int or a list of {n} ints, got {seed!r}")
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be None or a mapping, got {options!r}")
+        unknown = sorted(set(options or {}) - {"reset_mask"})
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; expected 'reset_mask'")
         mask = None if options is None else options.get("reset_mask")
         mask = np.ones(n, np.bool_) if mask is None else np.asarray(mask, np.bool_)
         if mask.shape != (n,):
@@ -103,6 +122,8 @@ class ExergyHEVVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        if not is_real_array(actions):
+            raise ValueError(f"actions must be real numbers, got {_dtype_name(actions)} values")
         a = np.asarray(actions, dtype=np.float64).reshape(-1)
         if a.shape != (self.num_envs,):
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from agents.cli import dp_cmd, evaluate_cmd, maps_cmd, missions_cmd, train_cmd
+from agents.cli.common import refusing
 
 app = typer.Typer(
     name="exms",
@@ -25,15 +26,17 @@ def reproduce(
     grid: str = typer.Option("quick", "--grid", help="DP grid: quick | paper | a YAML file."),
     retrain: bool = typer.Option(False, "--retrain", help="Train the RL policies anew."),
     horizon_s: int = typer.Option(None, "--horizon-s", help="Cut the missions to N seconds."),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="Start over: empty --out first (else a rerun resumes)."
+    ),
 ) -> None:
-    """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report."""
+    """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report.
+
+    A rerun into the same folder resumes: the parts that are up to date are skipped."""
     from agents.reproduce import reproduce as run
 
-    try:
-        run(out, grid=grid, retrain=retrain, horizon_s=horizon_s)
-    except ValueError as err:  # an unknown grid or an invalid configuration
-        typer.echo(f"error: {err}", err=True)
-        raise typer.Exit(code=2) from None
+    with refusing():  # an unknown grid, a bad horizon or folder, an invalid configuration
+        run(out, grid=grid, retrain=retrain, horizon_s=horizon_s, overwrite=overwrite)
 
 
 def main() -> None:

@@ -1,12 +1,15 @@
 """``exms dp``: Dynamic Programming solves, comparisons and problem export.
 
-The runs are :mod:`agents.dp_runs`; an invalid input or a problem the DP refuses as
-infeasible (every such error is a ``ValueError``) exits with code 2 and its message.
+The runs are :mod:`agents.dp_runs`, which check every input before solving; an invalid
+input or a problem the DP refuses as infeasible (every such error is a ``ValueError``)
+exits with code 2 and one line naming the option (:mod:`agents.cli.common`).
 """
 
 from __future__ import annotations
 
 import typer
+
+from agents.cli.common import fail, refusing
 
 app = typer.Typer(help="Dynamic Programming benchmark.", no_args_is_help=True)
 
@@ -17,16 +20,12 @@ _OBJ = typer.Option("fuel", "--objective", help="fuel | exergy_destruction | hea
 _GRID = typer.Option("quick", "--grid", help="quick | paper | a grid YAML file.")
 _COSTS = typer.Option("poly", "--costs", help="poly (polynomial fits) | table (raw tables).")
 _PROGRESS = typer.Option(True, "--progress/--no-progress", help="Show a progress bar.")
+_OVERWRITE = typer.Option(False, "--overwrite", help="Empty a non-empty --out folder first.")
 
 
 def _one_source(mission: str | None, cycle: str | None) -> None:
     if (mission is None) == (cycle is None):
-        raise typer.BadParameter("give exactly one of --mission or --cycle")
-
-
-def _fail(err: Exception) -> typer.Exit:
-    typer.echo(f"error: {err}", err=True)
-    return typer.Exit(2)
+        raise fail("give exactly one of --mission or --cycle")
 
 
 @app.command("solve")
@@ -40,6 +39,7 @@ def solve_cmd(
     problem: str = typer.Option(None, "--problem", help="Solve an exported problem file."),
     out: str = typer.Option("reports/dp", "--out", help="Output folder."),
     progress: bool = _PROGRESS,
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """Solve one optimal-control problem by DP and write its results."""
     from rich import print as rprint
@@ -48,15 +48,13 @@ def solve_cmd(
 
     if problem is None:
         _one_source(mission, cycle)
-    try:
+    with refusing():  # InfeasibleProblemError among the errors
         if problem is not None:
-            summ = solve_problem_file(problem, out, progress)
+            summ = solve_problem_file(problem, out, progress, overwrite=overwrite)
         else:
             summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
                                  objective=objective, grid=grid, costs=costs,
-                                 progress=progress)  # fmt: skip
-    except ValueError as err:  # InfeasibleProblemError among them
-        raise _fail(err) from None
+                                 progress=progress, overwrite=overwrite)  # fmt: skip
     rprint({k: summ[k] for k in summ if k not in ("machine", "grid")})
 
 
@@ -75,12 +73,10 @@ def export_cmd(
     from agents.dp_runs import export_problem
 
     _one_source(mission, cycle)
-    try:
+    with refusing():
         path, cost = export_problem(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
                                     objective=objective, grid=grid, costs=costs,
                                     progress=progress)  # fmt: skip
-    except ValueError as err:
-        raise _fail(err) from None
     typer.echo(f"wrote {path} (optimal cost {cost:.6g})")
 
 
@@ -93,21 +89,25 @@ def compare_cmd(
     costs: str = _COSTS,
     out: str = typer.Option("reports/dp/compare", "--out"),
     progress: bool = _PROGRESS,
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="Empty --out first (else it may hold only these inputs' run)."
+    ),
 ) -> None:
     """Solve the three objectives on a mission and draw the comparison (Figs. 17–24, Table 3).
 
     Each objective's result is written as soon as it is solved; a rerun skips objectives
-    already solved with the same inputs."""
+    already solved with the same inputs (the same content of the cycle file, the same
+    options). A folder holding another run's results is refused unless --overwrite."""
     from agents.dp_runs import compare
 
     if mission is None and cycle is None:
         mission = "munson"
     _one_source(mission, cycle)
-    try:
+    with refusing():  # an invalid input; refused objectives are in the result
         result = compare(out, mission=mission, cycle=cycle, aux_kw=aux_kw, grid=grid,
-                         costs=costs, progress=progress, log=typer.echo)  # fmt: skip
-    except ValueError as err:  # an invalid input; refused objectives are in the result
-        raise _fail(err) from None
+                         costs=costs, progress=progress, log=typer.echo,
+                         overwrite=overwrite)  # fmt: skip
     if result.table3 is None:
-        raise typer.Exit(2)
+        raise fail("the DP found every objective infeasible: "
+                   + "; ".join(f"{o}: {e}" for o, e in result.refused.items()))  # fmt: skip
     typer.echo(result.table3)

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from agents.cli.common import fail, refusing
+
 
 def _split(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
@@ -34,16 +36,27 @@ def evaluate(
     grid: Annotated[
         str, typer.Option("--grid", help="DP reference grid: quick | paper | FILE.")
     ] = "quick",
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
+    ] = False,
 ) -> None:
-    """Write results.csv, figures per mission and objective, and report.html."""
+    """Write results.csv, figures per mission and objective, and report.html.
+
+    Every input is checked before the first run. Where the DP finds its reference
+    infeasible, the other policies' results are written without gaps and the command
+    ends with an error that says which (exit code 2)."""
     from agents.evaluate import evaluate as run
-    from agents.policies.interface import PolicyError
-    from exms_gym.missions import MissionError
 
     mission_list = [str(cycle)] if cycle is not None else _split(missions)
-    try:
-        df = run(_split(policies), mission_list, _split(objectives), out, grid=grid)
-    except (PolicyError, MissionError, ValueError) as err:
-        typer.echo(f"error: {err}", err=True)
-        raise typer.Exit(code=2) from None
+    options = {"missions": "--cycle"} if cycle is not None else None
+    with refusing(options):
+        df = run(_split(policies), mission_list, _split(objectives), out, grid=grid,
+                 overwrite=overwrite)  # fmt: skip
     typer.echo(f"{len(df)} runs; results in {out / 'results.csv'}, report {out / 'report.html'}")
+    failed = df.attrs.get("notes", {}).get("dp_failed", {})
+    if failed:
+        where, why = next(iter(failed.items()))
+        more = f" (and {len(failed) - 1} more, see notes.json)" if len(failed) > 1 else ""
+        raise fail(f"no DP reference for {where}{more}: {why}; results.csv holds the other "
+                   "policies without gaps to the DP (" + (options or {}).get("missions",
+                   "--missions") + ")")  # fmt: skip

@@ -8,24 +8,30 @@ from typing import Annotated, Any
 
 import typer
 
+from agents.cli.common import refusing
+
 
 def maps(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
     vehicle: Annotated[Path | None, typer.Option("--vehicle", help="Vehicle YAML file.")] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
+    ] = False,
 ) -> None:
     """Write the engine, generator and operating-line maps, the fits and their figures."""
     from rich.console import Console
     from rich.table import Table
 
+    from agents.inputs import check_out_dir, checked, prepare_out_dir
     from agents.reports.maps import write_maps
-    from exms_gym.config import ConfigError, load_vehicle_config
+    from exms_gym.config import load_vehicle_config
 
     console = Console()
-    try:
-        cfg = load_vehicle_config(vehicle)
-    except ConfigError as err:
-        console.print(f"[red]{err}[/red]")
-        raise typer.Exit(code=2) from None
+    with refusing():
+        check_out_dir(out, overwrite=overwrite)
+        with checked("vehicle"):
+            cfg = load_vehicle_config(vehicle)
+        prepare_out_dir(out, overwrite=overwrite)
     t0 = time.perf_counter()
     with console.status("building genset maps and figures"):
         summary: dict[str, Any] = write_maps(out, cfg)

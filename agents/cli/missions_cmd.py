@@ -7,18 +7,24 @@ from typing import Annotated
 
 import typer
 
+from agents.cli.common import refusing
+
 app = typer.Typer(help="Driving missions: list the shipped ones, show one.", no_args_is_help=True)
 
 
-def _load(name: str, aux_kw: float | None, vehicle: Path | None):
-    from exms_gym.config import ConfigError, load_vehicle_config
-    from exms_gym.missions import MissionError, load_mission
+def _load(name: str, aux_kw: float | None, vehicle: Path | None, plot: Path | None):
+    from agents.inputs import check_out_file, checked
+    from exms_gym.config import load_vehicle_config
+    from exms_gym.missions import check_aux_power_kw, load_mission
 
-    try:
-        return load_mission(name, aux_power_kw=aux_kw), load_vehicle_config(vehicle)
-    except (MissionError, ConfigError) as err:
-        typer.echo(f"error: {err}", err=True)
-        raise typer.Exit(code=2) from None
+    with checked("aux_kw"):
+        check_aux_power_kw(aux_kw)
+    with checked("vehicle"):
+        cfg = load_vehicle_config(vehicle)
+    if plot is not None:
+        check_out_file(plot, (".png", ".pdf", ".svg"), argument="plot")
+    with checked("MISSION"):
+        return load_mission(name, aux_power_kw=aux_kw), cfg
 
 
 @app.command("list")
@@ -66,7 +72,8 @@ def show(
 
     from exms_gym.demand import summarize
 
-    m, cfg = _load(mission, aux_kw, vehicle)
+    with refusing():
+        m, cfg = _load(mission, aux_kw, vehicle, plot)
     s = summarize(m, cfg)
     console = Console()
     console.print(f"[bold]{m.name}[/bold]: {m.description}")

@@ -9,6 +9,8 @@ from typing import Annotated
 
 import typer
 
+from agents.cli.common import refusing
+
 
 def train(
     out: Annotated[Path, typer.Option("--out", help="Output folder (model, logs, meta.json).")],
@@ -32,23 +34,24 @@ def train(
     ] = None,
     grid: Annotated[str, typer.Option("--grid", help="DP grid of the gap reference.")] = "quick",
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
+    ] = False,
 ) -> None:
-    """Train a policy; the evaluation callback logs its SOC-corrected gap to the DP."""
-    from agents.policies.interface import PolicyError
-    from agents.train import TrainError
+    """Train a policy; the evaluation callback logs its SOC-corrected gap to the DP.
+
+    A non-empty --out is refused unless --resume (continue its model) or --overwrite."""
     from agents.train import train as run
 
-    try:
+    with refusing({"hyperparams": "--config", "dp_grid": "--grid"}):
         meta = run(
             algo, objective, out,
             missions=[m.strip() for m in missions.split(",") if m.strip()],
             timesteps=timesteps, seed=seed, hyperparams=config, resume=resume,
             eval_freq=eval_freq, dp_grid=grid, progress_bar=progress,
             command="exms " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+            overwrite=overwrite,
         )  # fmt: skip
-    except (TrainError, PolicyError, ValueError) as err:
-        typer.echo(f"error: {err}", err=True)
-        raise typer.Exit(code=2) from None
     gap = meta.get("best_gap_to_dp_pct")
     typer.echo(
         f"{meta['algo']} {meta['objective']}: {meta['timesteps']} steps in "

@@ -90,7 +90,7 @@ engine:
   fmep_c1_kpa: {value: 11.84, source: "docs/modelling.md §6: NNLS fit of Table 1's FMEP to the Willans P0 = 7.0, 12.6, 16.1, 21.2 kW at 1200-2100 rpm (friction and pumping)"}
   fmep_c2_kpa_s: {value: 0.5092, source: "docs/modelling.md §6: same fit (per rad/s)"}
   fmep_c3_kpa_s2_per_m2: {value: 0.0, source: "docs/modelling.md §6: same fit (the quadratic term came out zero)"}
-  lhv_j_per_kg: {value: 43.0e6, source: "docs/modelling.md §6 (diesel)"}
+  lhv_j_per_kg: {value: 43.0e+6, source: "docs/modelling.md §6 (diesel)"}
   fuel_carbon_atoms: {value: 12, source: "docs/modelling.md §6 (diesel surrogate C12H23)"}
   fuel_hydrogen_atoms: {value: 23, source: "docs/modelling.md §6 (diesel surrogate C12H23)"}
   volumetric_efficiency: {value: 0.90, source: "docs/modelling.md §6: turbocharged diesel"}

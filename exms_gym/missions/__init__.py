@@ -33,6 +33,7 @@ __all__ = [
     "MissionError",
     "MissionInfeasibleError",
     "MissionSpec",
+    "check_aux_power_kw",
     "list_missions",
     "load_mission",
     "mission_spec",
@@ -75,6 +76,17 @@ def mission_spec(name: str) -> MissionSpec:
     return spec
 
 
+def check_aux_power_kw(aux_power_kw: float | None) -> None:
+    """Refuse an auxiliary load that is not ``None`` or a finite number >= 0 (kW)."""
+    if aux_power_kw is not None and not (
+        isinstance(aux_power_kw, int | float | np.integer | np.floating)
+        and not isinstance(aux_power_kw, bool)
+        and np.isfinite(aux_power_kw)
+        and aux_power_kw >= 0.0
+    ):
+        raise MissionError(f"aux_power_kw must be a finite number >= 0, got {aux_power_kw!r}")
+
+
 def load_mission(name_or_path: str | Path, aux_power_kw: float | None = None) -> Mission:
     """Load a shipped mission by name, or a user cycle CSV by path.
 
@@ -87,8 +99,7 @@ def load_mission(name_or_path: str | Path, aux_power_kw: float | None = None) ->
         MissionError: unknown name, or a file that fails validation (the message names
             the row and column).
     """
-    if aux_power_kw is not None and not (np.isfinite(aux_power_kw) and aux_power_kw >= 0.0):
-        raise MissionError(f"aux_power_kw must be a finite value >= 0, got {aux_power_kw}")
+    check_aux_power_kw(aux_power_kw)
     text = str(name_or_path)
     shipped = isinstance(name_or_path, str) and config_path("missions", f"{text}.yaml").is_file()
     if shipped:
@@ -98,7 +109,10 @@ def load_mission(name_or_path: str | Path, aux_power_kw: float | None = None) ->
         own_aux_w = spec.aux_power_kw * 1000.0
     else:
         path = Path(name_or_path)
-        if not path.is_file():
+        looks_like_a_file = isinstance(name_or_path, Path) or "/" in text or "\\" in text
+        if not path.exists():
+            if looks_like_a_file or text.endswith((".csv", ".gz")):
+                raise MissionError(f"unknown mission {text!r}: no such file")
             mission_spec(text)  # raises the "unknown mission" message
         data = read_cycle_csv(path)
         name = path.name.removesuffix(".gz").removesuffix(".csv")

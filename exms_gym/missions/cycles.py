@@ -11,18 +11,26 @@ Column | Unit | Required | Notes
 ``aux_power_w`` / ``aux_power_kw`` | W, kW | no (0) | >= 0
 
 Refused, with a :class:`MissionError` naming the row (the data row, 1 for the first line
-after the header) and the column: an unknown or missing column, an empty, non-numeric or
-NaN cell, a duplicated or decreasing time, a negative speed, a grade beyond +-60 %, an
+after the header) and the column: a file that is not UTF-8 text (or not gzip data under
+a ``.gz`` name), a row with too many cells, an unknown or missing column, an empty,
+non-numeric or NaN cell, a duplicated or decreasing time, a negative speed, a grade beyond +-60 %, an
 acceleration beyond tyre-road adhesion (|a| > 9.81 m/s^2, friction coefficient 1 on dry
 asphalt, the most any road vehicle can do without aerodynamic downforce), a negative
-auxiliary power. Nothing is clipped. Time steps that are not exactly 1 s are resampled
-to 1 s by linear interpolation, and the note returned says so. Whether a particular
+auxiliary power, and a cycle of more rows than :data:`MAX_CYCLE_ROWS` (10^6, about
+11.6 days at 1 s; the environment variable ``EXMS_MAX_CYCLE_ROWS`` or the argument
+``max_rows`` sets another limit), in the file or once resampled. Nothing is clipped.
+Time steps that are not exactly 1 s are resampled to 1 s by linear interpolation, and
+the note returned says so. Whether a particular
 vehicle can follow the cycle is checked later, against its motors (:mod:`exms_gym.demand`).
 """
 
 from __future__ import annotations
 
+import gzip
+import os
+import re
 import warnings
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +45,9 @@ MAX_ABS_GRADE = 0.60
 """Largest grade accepted (fraction, rise over run)."""
 MAX_ABS_ACCEL_MPS2 = 9.81
 """Largest acceleration accepted (m/s^2): adhesion limit, mu = 1 on dry asphalt."""
+MAX_CYCLE_ROWS = 1_000_000
+"""Most rows of a cycle at 1 s (in the file, or once resampled), unless
+``EXMS_MAX_CYCLE_ROWS`` says otherwise."""
 
 # accepted column names and their factor to SI
 _SPEED_UNITS = MappingProxyType({"speed_mps": 1.0, "speed_kmh": 1.0 / 3.6, "speed_mph": 0.44704})
@@ -80,18 +91,60 @@ def _first(mask: np.ndarray) -> int:
     return int(np.argmax(mask))
 
 
-def read_cycle_csv(path: str | Path) -> CycleData:
-    """Read, validate and convert a cycle CSV; see the module docstring for the rules."""
+def max_cycle_rows() -> int:
+    """The row limit of a cycle: ``EXMS_MAX_CYCLE_ROWS`` if set, else :data:`MAX_CYCLE_ROWS`."""
+    text = os.environ.get("EXMS_MAX_CYCLE_ROWS")
+    if text is None:
+        return MAX_CYCLE_ROWS
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 2:
+        raise MissionError(f"EXMS_MAX_CYCLE_ROWS must be a whole number >= 2, got {text!r}")
+    return value
+
+
+def _read_frame(path: Path, max_rows: int) -> pd.DataFrame:
+    file = str(path)
+    gz = file.endswith(".gz")
+    try:
+        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
+                           encoding="utf-8-sig", nrows=max_rows + 1)  # fmt: skip
+    except UnicodeDecodeError as err:
+        raise MissionError(f"{file}: not UTF-8 text (byte at offset {err.start})") from None
+    except pd.errors.EmptyDataError:
+        raise MissionError(f"{file}: the file is empty") from None
+    except pd.errors.ParserError as err:
+        found = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(err))
+        if found:
+            n, line, saw = (int(x) for x in found.groups())
+            raise MissionError(f"{file}: row {line - 1}: {saw} cells where the header has "
+                               f"{n}") from None  # fmt: skip
+        raise MissionError(f"{file}: not a readable CSV file: {err}") from None
+    except (gzip.BadGzipFile, EOFError, zlib.error) as err:
+        if not gz:
+            raise
+        raise MissionError(f"{file}: not readable gzip data ({err}); a .gz name asks for a "
+                           "gzip-compressed CSV") from None  # fmt: skip
+
+
+def read_cycle_csv(path: str | Path, max_rows: int | None = None) -> CycleData:
+    """Read, validate and convert a cycle CSV; see the module docstring for the rules.
+
+    Args:
+        max_rows: the most rows at 1 s (default :func:`max_cycle_rows`)."""
     path = Path(path)
     file = str(path)
+    if path.is_dir():
+        raise MissionError(f"{file}: a folder, not a cycle file")
     if not path.is_file():
         raise MissionError(f"{file}: no such file")
-    try:
-        frame = pd.read_csv(
-            path, dtype=str, keep_default_na=False, skipinitialspace=True, encoding="utf-8-sig"
-        )
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise MissionError(f"{file}: not a readable CSV file: {err}") from None
+    limit = max_cycle_rows() if max_rows is None else int(max_rows)
+    frame = _read_frame(path, limit)
+    if len(frame) > limit:
+        raise MissionError(f"{file}: row {limit + 1}: the cycle has more than {limit} rows, "
+                           "the limit (EXMS_MAX_CYCLE_ROWS)")  # fmt: skip
     columns = [str(c).strip() for c in frame.columns]
     frame.columns = columns
     unknown = [c for c in columns if c not in _KNOWN]
@@ -163,6 +216,13 @@ def read_cycle_csv(path: str | Path) -> CycleData:
         n = int(np.floor(t[-1] + 1e-9))
         if n < 1:
             raise MissionError(f"{file}: the cycle lasts {t[-1]:g} s, less than one 1 s step")
+        if n + 1 > limit:
+            i = _first(t > limit - 1)
+            raise MissionError(
+                f"{file}: row {i + 1}, column 'time_s': at {t[i]:g} s the cycle would be "
+                f"resampled to {n + 1} rows at 1 s, beyond the limit of {limit} rows "
+                "(EXMS_MAX_CYCLE_ROWS)"
+            )
         grid = np.arange(n + 1, dtype=np.float64)
         steps = np.unique(dt)
         span = f"{steps.min():g}-{steps.max():g} s" if steps.size > 1 else f"{steps[0]:g} s"

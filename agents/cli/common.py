@@ -1,0 +1,49 @@
+"""What every command does with a bad input: one line on stderr, exit code 2.
+
+``error: <what is wrong> (<where>)``: the where is the option the value came from (an
+:class:`agents.inputs.InputError` names its argument, shown here as the option), and
+the message itself names the key, the row and column where it can. Only user errors
+(``ValueError`` and its kinds, a policy that cannot be built) are caught; an internal
+bug keeps its traceback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+
+import typer
+
+__all__ = ["fail", "option_name", "refusing"]
+
+
+def option_name(argument: str, options: Mapping[str, str] | None = None) -> str:
+    """The command-line option of a library argument (``aux_kw`` -> ``--aux-kw``)."""
+    if options and argument in options:
+        return options[argument]
+    if argument.startswith("-") or argument.isupper():  # an option, or an argument's name
+        return argument
+    return "--" + argument.replace("_", "-")
+
+
+def fail(err: Exception | str, options: Mapping[str, str] | None = None) -> typer.Exit:
+    """Print ``err`` as one ``error:`` line on stderr; return the exit (code 2) to raise."""
+    from agents.inputs import InputError
+
+    if isinstance(err, InputError):
+        text = f"{err.what} ({option_name(err.argument, options)})"
+    else:
+        text = str(err)
+    typer.echo("error: " + " ".join(text.split()), err=True)
+    return typer.Exit(2)
+
+
+@contextmanager
+def refusing(options: Mapping[str, str] | None = None) -> Iterator[None]:
+    """Run a command's work; a user error ends it with :func:`fail`."""
+    from agents.policies.interface import PolicyError
+
+    try:
+        yield
+    except (ValueError, PolicyError) as err:
+        raise fail(err, options) from None

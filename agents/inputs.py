@@ -1,0 +1,126 @@
+"""User inputs of the runs: the error that names the argument, and the output folders.
+
+Every run checks its inputs before any work. A bad value raises :class:`InputError`, whose
+``argument`` is the name of the argument it came from (the command line shows it as the
+option: ``aux_kw`` is ``--aux-kw``). Output folders are checked the same way: not a
+file, writable, and empty unless the run may overwrite them (then they are emptied
+first), so that a folder never mixes the results of two runs.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = [
+    "InputError",
+    "check_out_dir",
+    "check_out_file",
+    "checked",
+    "empty_dir",
+    "prepare_out_dir",
+]
+
+
+class InputError(ValueError):
+    """A value of one argument that cannot be used.
+
+    Attributes:
+        argument: the argument's name (``grid``, ``aux_kw``, ``out``).
+        what: what is wrong with it, naming the key, the row and column where it can.
+    """
+
+    def __init__(self, argument: str, what: str):
+        super().__init__(f"{what} ({argument})")
+        self.argument, self.what = argument, what
+
+
+@contextmanager
+def checked(argument: str) -> Iterator[None]:
+    """Turn a ``ValueError`` raised inside into an :class:`InputError` of ``argument``
+    (one already naming its argument passes unchanged)."""
+    try:
+        yield
+    except InputError:
+        raise
+    except ValueError as err:
+        raise InputError(argument, " ".join(str(err).split())) from None
+
+
+def _existing_ancestor(path: Path) -> Path:
+    here = path.absolute()
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    return here
+
+
+def _check_creatable(path: Path, argument: str) -> None:
+    """``path`` (a folder) exists or can be created, and can be written."""
+    if path.exists() and not path.is_dir():
+        raise InputError(argument, f"{path} is a file, not a folder")
+    base = _existing_ancestor(path)
+    if not base.is_dir():
+        raise InputError(argument, f"cannot create the folder {path}: {base} is a file")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(argument, f"cannot write into {base}: permission denied")
+
+
+def check_out_dir(path: str | Path, *, overwrite: bool = False, argument: str = "out") -> Path:
+    """Check, without touching anything, that ``path`` can be a results folder: not a
+    file, creatable and writable, and empty unless ``overwrite``.
+
+    Raises:
+        InputError: naming ``argument``.
+    """
+    path = Path(path)
+    _check_creatable(path, argument)
+    content = sorted(p.name for p in path.iterdir()) if path.is_dir() else []
+    if content and not overwrite:
+        shown = ", ".join(content[:3]) + (", ..." if len(content) > 3 else "")
+        raise InputError(
+            argument,
+            f"the folder {path} is not empty (it holds {shown}): choose another folder, "
+            "or give --overwrite to empty it first",
+        )
+    return path
+
+
+def prepare_out_dir(path: str | Path, *, overwrite: bool = False, argument: str = "out") -> Path:
+    """Make ``path`` an empty results folder (see :func:`check_out_dir`); with
+    ``overwrite`` its content is removed first (see :func:`empty_dir`)."""
+    path = check_out_dir(path, overwrite=overwrite, argument=argument)
+    path.mkdir(parents=True, exist_ok=True)
+    if any(path.iterdir()):
+        empty_dir(path, argument)
+    return path
+
+
+def empty_dir(path: str | Path, argument: str = "out") -> None:
+    """Remove everything inside ``path``; refused for a folder that holds the working
+    directory or the home folder."""
+    here = Path(path).resolve()
+    for guarded in (Path.cwd().resolve(), Path.home().resolve()):
+        if guarded == here or here in guarded.parents:
+            raise InputError(argument, f"refusing to empty {path}: it holds {guarded}")
+    for child in here.iterdir():
+        if child.is_dir() and not child.is_symlink():
+            shutil.rmtree(child)
+        else:
+            child.unlink()
+
+
+def check_out_file(path: str | Path, suffixes: tuple[str, ...], *, argument: str = "out") -> Path:
+    """Check, without touching anything, that a file with one of ``suffixes`` can be
+    written at ``path`` (its folder is created when it is written)."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(argument, f"{path} is a folder; give a file name ending in "
+                                   f"{' or '.join(suffixes)}")  # fmt: skip
+    if path.suffix.lower() not in suffixes:
+        raise InputError(argument, f"unknown file type {path.suffix!r} of {path}; use "
+                                   f"{' or '.join(suffixes)}")  # fmt: skip
+    _check_creatable(path.parent, argument)
+    return path
