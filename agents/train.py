@@ -35,13 +35,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.inputs import InputError, prepare_out_dir
 from agents.policies.rl import load_algo
 from exms_gym import ENV_ID
-from exms_gym.config import config_path
+from exms_gym.config import config_path, read_yaml
 
 __all__ = ["DPGapCallback", "TrainError", "TrainInputError", "load_hyperparams", "train"]
 
@@ -93,9 +92,12 @@ def load_hyperparams(algo: str, path: str | Path | None = None, env_id: str = EN
     file = Path(path) if path else AGENT_CONFIG_DIR / f"{algo}.yaml"
     if not file.is_file():
         raise TrainError(f"no hyperparameter file {file}")
-    data = yaml.safe_load(file.read_text()) or {}
-    if env_id not in data:
-        raise TrainError(f"{file}: no entry for {env_id!r} (keys: {sorted(data)})")
+    data = read_yaml(file.read_bytes(), file, TrainError) or {}
+    if not isinstance(data, dict) or env_id not in data:
+        keys = sorted(map(str, data)) if isinstance(data, dict) else type(data).__name__
+        raise TrainError(f"{file}: no entry for {env_id!r} (found: {keys})")
+    if not isinstance(data[env_id], dict):
+        raise TrainError(f"{file}: {env_id} must be a mapping of hyperparameters")
     hp = dict(data[env_id])
     for key in ("n_timesteps", "policy"):
         if key not in hp:

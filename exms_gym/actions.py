@@ -95,11 +95,16 @@ def check_action(action: Any) -> float:
     Raises:
         ValueError: naming the action and the space.
     """
-    real = is_real_array(action)
-    value = np.asarray(action).reshape(-1)[0] if real and np.size(action) == 1 else action
-    if not is_real(value):
+    if isinstance(action, np.ndarray):  # the common case first: it runs at every step
+        ok = action.size == 1 and action.dtype.kind in "iuf"
+        a = float(action.item()) if ok else math.nan
+    elif is_real(action):
+        ok, a = True, float(action)
+    else:
+        ok = is_real_array(action) and np.size(action) == 1
+        a = float(np.asarray(action).item()) if ok else math.nan
+    if not ok:
         raise ValueError(f"action must be one real number in [-1, 1], got {action!r}")
-    a = float(value)
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {a}")
     if a < -1.0 - ACTION_TOL or a > 1.0 + ACTION_TOL:

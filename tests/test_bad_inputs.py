@@ -279,6 +279,8 @@ CLI_CASES = [
     ("train-grid", TRAIN.replace("--eval-freq 0", "--eval-freq 100") + " --grid fast",
      ["'fast'", "--grid"]),
     ("train-eval-freq", TRAIN.replace("--eval-freq 0", "--eval-freq -3"), ["--eval-freq"]),
+    ("train-config-not-yaml", TRAIN + " --config {grid_bad_yaml}", ["YAML", "--config"]),
+    ("train-config-list", TRAIN + " --config {grid_list_yaml}", ["ExergyHEV-v0", "--config"]),
     ("train-out-file", TRAIN.replace("{new}", "{afile}"), ["is a file", "--out"]),
     ("train-out-full", TRAIN.replace("{new}", "{full}"), ["--overwrite", "--out"]),
     # exms reproduce
@@ -286,6 +288,7 @@ CLI_CASES = [
     ("reproduce-horizon-zero", "reproduce --out {new} --horizon-s 0", ["--horizon-s"]),
     ("reproduce-horizon-negative", "reproduce --out {new} --horizon-s -5", ["--horizon-s"]),
     ("reproduce-out-file", "reproduce --out {afile}", ["is a file", "--out"]),
+    ("reproduce-out-foreign", "reproduce --out {full}", ["--overwrite", "--out"]),
 ]
 # fmt: on
 
