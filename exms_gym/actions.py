@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeGuard
 
 import numpy as np
 
@@ -72,7 +72,7 @@ class ActionMap(NamedTuple):
                           self.p_gen_max_w)  # fmt: skip
 
 
-def is_real(value: Any) -> bool:
+def is_real(value: Any) -> TypeGuard[int | float | np.integer | np.floating]:
     """Whether ``value`` is one real number: a Python or numpy int or float, not a bool."""
     return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
         value, bool | np.bool_

@@ -135,10 +135,11 @@ class EnvCore:
             is_real(aux_power_kw) and math.isfinite(aux_power_kw) and aux_power_kw >= 0
         ):
             raise ValueError(f"aux_power_kw must be a finite number >= 0, got {aux_power_kw!r}")
+        aux_kw = None if aux_power_kw is None else float(aux_power_kw)
         names, p_reqs, mobs, offsets, steps = [], [], [], [], []
         off = 0
         for m in as_mission_list(missions):
-            name, p_req, speed, grade = load_demand(m, pt.cfg, aux_power_kw)
+            name, p_req, speed, grade = load_demand(m, pt.cfg, aux_kw)
             check_bounds(name, p_req, speed, grade)
             names.append(name)
             p_reqs.append(np.append(p_req, 0.0))  # row N: the end of the mission
