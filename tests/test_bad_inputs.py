@@ -489,6 +489,7 @@ def ctx(files):
 
 @pytest.mark.parametrize(("call", "error", "names"), [c[1:] for c in API_CASES],
                          ids=[c[0] for c in API_CASES])  # fmt: skip
+@pytest.mark.filterwarnings("ignore:.*render_mode")  # gymnasium's own warning comes first
 def test_the_api_refuses(ctx, call, error, names):
     with pytest.raises(error) as info:
         call(ctx)
