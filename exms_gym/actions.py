@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeGuard
 
 import numpy as np
 
@@ -26,6 +26,8 @@ __all__ = [
     "ActionMap",
     "Replay",
     "check_action",
+    "is_real",
+    "is_real_array",
     "replay_p_batt",
 ]
 
@@ -70,16 +72,39 @@ class ActionMap(NamedTuple):
                           self.p_gen_max_w)  # fmt: skip
 
 
+def is_real(value: Any) -> TypeGuard[int | float | np.integer | np.floating]:
+    """Whether ``value`` is one real number: a Python or numpy int or float, not a bool."""
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
+def is_real_array(values: Any) -> bool:
+    """Whether ``values`` holds real numbers only: a numpy integer or float dtype, or
+    Python ints and floats (no bool, complex, text or object; not ragged)."""
+    try:
+        return np.asarray(values).dtype.kind in "iuf"
+    except ValueError:  # a ragged sequence
+        return False
+
+
 def check_action(action: Any) -> float:
-    """The action as a float in [−1, 1]; NaN, infinite or out-of-range values raise.
+    """The action as a float in [−1, 1]; NaN, infinite or out-of-range values raise, as do
+    a bool, a complex number, text, or more than one number.
 
     Raises:
         ValueError: naming the action and the space.
     """
-    try:
-        a = float(action[0]) if np.ndim(action) > 0 and np.size(action) == 1 else float(action)
-    except (TypeError, ValueError, IndexError):
-        raise ValueError(f"action must be one number in [-1, 1], got {action!r}") from None
+    if isinstance(action, np.ndarray):  # the common case first: it runs at every step
+        ok = action.size == 1 and action.dtype.kind in "iuf"
+        a = float(action.item()) if ok else math.nan
+    elif is_real(action):
+        ok, a = True, float(action)
+    else:
+        ok = is_real_array(action) and np.size(action) == 1
+        a = float(np.asarray(action).item()) if ok else math.nan
+    if not ok:
+        raise ValueError(f"action must be one real number in [-1, 1], got {action!r}")
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {a}")
     if a < -1.0 - ACTION_TOL or a > 1.0 + ACTION_TOL:
