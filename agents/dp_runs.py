@@ -88,8 +88,9 @@ def solve_mission(
                       costs=costs)  # fmt: skip
     sol = solve(p.model, load_grid(grid), progress=progress)
     traj = simulate(p.pt, p.demand, sol)
-    summ = summary(traj, sol, mission=p.name, objective=objective,
-                   aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
+    summ = summary(traj, sol, mission=p.name, objective=p.pt.objective,
+                   aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s,
+                   reference_rates=p.pt.maps.reference_rates())  # fmt: skip
     write_results(out, traj, summ)
     return summ
 

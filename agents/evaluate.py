@@ -36,7 +36,7 @@ import numpy as np
 from agents.policies.interface import Policy, PolicyError
 from agents.policies.rollout import Trajectory, make_env, replay, simulate
 from exms_gym.digest import digest
-from exms_gym.objectives import OBJECTIVES, report_unit
+from exms_gym.objectives import check_objective, report_unit
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -190,9 +190,10 @@ def evaluate(
     from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
-    for o in objectives:
-        if o not in OBJECTIVES:
-            raise PolicyError(f"unknown objective {o!r}; expected one of {OBJECTIVES}")
+    try:
+        objectives = [check_objective(o) for o in objectives]
+    except ValueError as err:
+        raise PolicyError(str(err)) from None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []

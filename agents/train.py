@@ -229,12 +229,14 @@ def train(
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from exms_gym.objectives import OBJECTIVES
+    from exms_gym.objectives import check_objective
 
     algo = algo.lower()
     cls = load_algo(algo)
-    if objective not in OBJECTIVES:
-        raise TrainError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
+    try:
+        objective = check_objective(objective)
+    except ValueError as err:
+        raise TrainError(str(err)) from None
     missions = list(missions or ["munson-slope"])
     hp = load_hyperparams(algo, hyperparams)
     total = int(timesteps if timesteps is not None else hp["n_timesteps"])

@@ -34,6 +34,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from exms_gym import kernels as K
+from exms_gym.objectives import cost_unit
 
 
 class ProblemError(ValueError):
@@ -139,7 +140,7 @@ class PowertrainStageModel:
         self.t0_c = float(pt.t0_c)
         self.t_gen_initial_c = self.t0_c if t_gen_initial_c is None else float(t_gen_initial_c)
         self.t_gen_max_c = float(pt.t_gen_max_c)
-        self.cost_unit = "kg/s" if pt.objective == "fuel" else "W"
+        self.cost_unit = cost_unit(pt.objective)[0]
         self.objective = pt.objective
         _check_window(self)
 

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from dp_benchmark.solver import DPSolution
-from exms_gym.objectives import report_unit
+from exms_gym.objectives import objective_weights, report_unit
 
 
 def peak_rss_mb() -> float:
@@ -85,12 +85,23 @@ def simulate(pt: Any, demand: Any, sol: DPSolution) -> pd.DataFrame:
 
 def summary(
     traj: pd.DataFrame, sol: DPSolution, *, mission: str, objective: str, aux_power_kw: float,
-    costs: str, dt_s: float,
+    costs: str, dt_s: float, reference_rates: dict[str, float] | None = None,
 ) -> dict[str, Any]:  # fmt: skip
+    """The totals of a solved trajectory; ``objective_value`` is the objective's integral
+    from the model's tables in its report unit (a weighting's needs ``reference_rates``,
+    :meth:`exms_gym.maps.GensetMaps.reference_rates`)."""
     fuel_kg = float(traj["fuel_g_s"].sum() * dt_s / 1e3)
     dest_mj = float(np.abs(traj["x_dest_genset_w"]).sum() * dt_s / 1e6)
     heat_mj = float(np.abs(traj["x_heat_genset_w"]).sum() * dt_s / 1e6)
-    value = {"fuel": fuel_kg, "exergy_destruction": dest_mj, "heat_exergy": heat_mj}[objective]
+    totals = {"fuel": fuel_kg, "exergy_destruction": dest_mj, "heat_exergy": heat_mj}
+    if objective in totals:
+        value = totals[objective]
+    else:
+        if reference_rates is None:
+            raise ValueError(f"the summary of {objective!r} needs the reference rates")
+        si = {"fuel": fuel_kg, "exergy_destruction": dest_mj * 1e6, "heat_exergy": heat_mj * 1e6}
+        w = objective_weights(objective)
+        value = float(sum(w[t] * si[t] / reference_rates[t] for t in w))
     return {
         "mission": mission,
         "objective": objective,

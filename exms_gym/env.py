@@ -95,7 +95,8 @@ class ExergyHEVEnv(gym.Env):
     r_k = −w_cost · c_k Δt / s_J − w_soc · ((SOC_k+1 − SOC_0)/(SOC_max − SOC_min))²
           − [k = N−1] · w_terminal · ΔJ(SOC_N, SOC_0) / s_J
 
-    with c_k the objective's running cost (kg/s or W), s_J the scale (``REWARD_SCALE``:
+    with c_k the objective's running cost (kg/s, W, or dimensionless for a weighted
+    objective), s_J the scale (``REWARD_SCALE``: 1 reference second for a weighted one;
     0.01 kg for fuel, 1e5 J for exergy destruction, 5e4 J for heat exergy) and ΔJ the
     charge-sustaining equivalence of :mod:`exms_gym.soc_correction` (the electrochemical
     energy between SOC_N and SOC_0 at the genset's best cost per joule at T0). Default
@@ -121,7 +122,9 @@ class ExergyHEVEnv(gym.Env):
 
     ## Arguments
 
-    * ``objective``: ``"fuel"`` (default), ``"exergy_destruction"`` or ``"heat_exergy"``.
+    * ``objective``: ``"fuel"`` (default), ``"exergy_destruction"``, ``"heat_exergy"``, or
+      a weighting of them, ``{"fuel": 1, "heat_exergy": 0.5}`` or ``"fuel=1,heat_exergy=0.5"``
+      (:mod:`exms_gym.objectives`; ``info`` carries each term's rate either way).
     * ``missions``: a shipped name (default ``"munson-slope"``), a list of them drawn per
       episode, or a cycle CSV path.
     * ``aux_power_kw``: constant auxiliary load replacing the mission's own.

@@ -27,7 +27,8 @@ from exms_gym.soc_correction import SocCorrection
 __all__ = ["DEFAULT_WEIGHTS", "REWARD_SCALE", "T_GEN_MARGIN_K", "EnvCore"]
 
 #: per-objective reward scale: the running cost over one 1 s step is divided by it, so
-#: that a step at a few hundred kW of genset output costs about one
+#: that a step at a few hundred kW of genset output costs about one (a weighted
+#: objective's scale is 1 reference second)
 REWARD_SCALE: Mapping[str, float] = MappingProxyType(
     {"fuel": 0.01, "exergy_destruction": 1.0e5, "heat_exergy": 5.0e4}  # kg, J, J
 )
@@ -47,7 +48,7 @@ class EnvCore:
 
     def __init__(
         self,
-        objective: str = "fuel",
+        objective: str | Mapping[str, float] = "fuel",
         missions: str | Path | Sequence[str | Path] = "munson-slope",
         aux_power_kw: float | None = None,
         soc_initial: float | tuple[float, float] = 0.6,
@@ -59,7 +60,7 @@ class EnvCore:
         powertrain: Powertrain | None = None,
         cfg=None,
     ):
-        check_objective(objective)
+        objective = check_objective(objective)
         if costs not in ("poly", "table"):
             raise ValueError(f"unknown costs {costs!r}; expected 'poly' or 'table'")
         if powertrain is None:
@@ -104,7 +105,10 @@ class EnvCore:
             )
         self.preview_horizons_s = tuple(int(h) for h in hz)
 
-        scale = REWARD_SCALE[objective] if reward_scale is None else reward_scale
+        if reward_scale is not None:
+            scale = reward_scale
+        else:  # a weighting's running cost is about Σ w per second at the reference point
+            scale = REWARD_SCALE.get(objective, 1.0)
         if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0.0):
             raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
         self.reward_scale = float(scale)

@@ -104,8 +104,8 @@ class GensetParams(NamedTuple):
     p_dx_w: float  # P_gen step of the tables
     t_node0_c: float  # first node temperature
     t_node_dx_c: float  # node temperature step
-    # [6, n_T, n_P]: fuel [kg/s], |X_dest| [W], |X_heat| [W], P_loss,gen [W], speed [rpm],
-    # engine torque [N·m], along the objective's operating line
+    # [7, n_T, n_P]: fuel [kg/s], |X_dest| [W], |X_heat| [W], P_loss,gen [W], speed [rpm],
+    # engine torque [N·m] and the objective's running cost, along its operating line
     tables: np.ndarray
     coeffs: np.ndarray  # [n_T, degree + 1], running-cost polynomials, lowest power first
     poly_center_w: float  # polynomial variable x = (P_gen − center)/half_width

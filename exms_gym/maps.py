@@ -12,6 +12,12 @@ polynomial in P_gen (degrees 3, 3 and 10 by default, §3.5; the variable is scal
 [-1, 1] for conditioning), and its root-mean-square percentage error is reported next to
 the paper's 2.50 %, 3.66 % and 2.43 %.
 
+A weighted objective (:mod:`exms_gym.objectives`) gets its line on demand
+(:func:`add_objective`): the maps keep the three running costs over the whole
+(node temperature × P_gen × engine speed) grid, the weighted cost's least speed is read
+there, and the genset is evaluated along that line; its fit takes the largest degree of
+its terms.
+
 Building the maps evaluates the genset over (node temperatures × P_gen × engine speeds);
 the result is cached on disk under ``$EXMS_CACHE_DIR`` (default ``~/.cache/exms``), keyed
 by the hash of the vehicle configuration and of the model source code, so that creating
@@ -30,7 +36,15 @@ import numpy as np
 from exms_gym.components.genset import Genset
 from exms_gym.config import VehicleConfig, load_vehicle_config
 from exms_gym.digest import files_digest
-from exms_gym.objectives import COST_COLUMN, OBJECTIVES, check_objective
+from exms_gym.objectives import (
+    COST_COLUMN,
+    OBJECTIVES,
+    REFERENCE_POINT,
+    WEIGHTED_COST_COLUMN,
+    check_objective,
+    cost_column,
+    objective_weights,
+)
 
 _MODEL_SOURCES = (
     "components/thermo.py",
@@ -73,17 +87,35 @@ class GensetMaps:
     lines: dict[str, dict[str, np.ndarray]]  # objective -> column -> [n_T, K]
     fits: dict[str, PolyFit]
     build_time_s: float
+    speed_rpm: np.ndarray  # [S], the engine speeds searched
+    # term -> [n_T, K, S]: the three running costs over the whole grid (inf: infeasible)
+    planes: dict[str, np.ndarray]
 
     def line(self, objective: str) -> dict[str, np.ndarray]:
-        return self.lines[check_objective(objective)]
+        name = check_objective(objective)
+        if name not in self.lines:
+            raise KeyError(
+                f"no operating line for {name!r} yet: add_objective(maps, cfg, {name!r})"
+            )
+        return self.lines[name]
 
     def cost_table(self, objective: str) -> np.ndarray:
         """The raw running cost of ``objective`` along its own line, [n_T, K]."""
-        return self.lines[objective][COST_COLUMN[objective]]
+        return self.line(objective)[cost_column(objective)]
+
+    def reference_rates(self) -> dict[str, float]:
+        """Each term's running cost at :data:`~exms_gym.objectives.REFERENCE_POINT` on the
+        fuel line (SI), the scales that make a weighted objective dimensionless."""
+        line = self.lines[REFERENCE_POINT.line]
+        node, p = REFERENCE_POINT.node, REFERENCE_POINT.p_gen_w
+        return {
+            t: float(np.interp(p, self.p_gen_w, line[COST_COLUMN[t]][node])) for t in OBJECTIVES
+        }
 
     def poly_cost(self, objective: str) -> np.ndarray:
         """The fitted running cost evaluated on the table grid, [n_T, K]."""
-        fit = self.fits[objective]
+        self.line(objective)  # a clear error for a weighting not added yet
+        fit = self.fits[check_objective(objective)]
         x = (self.p_gen_w - fit.center_w) / fit.half_width_w
         return np.stack([np.polynomial.polynomial.polyval(x, c) for c in fit.coeffs])
 
@@ -97,10 +129,14 @@ class GensetMaps:
             ),
             "digest": np.array(self.digest),
         }
-        for obj, cols in self.lines.items():
-            for name, arr in cols.items():
+        for obj in OBJECTIVES:
+            for name, arr in self.lines[obj].items():
                 arrays[f"line::{obj}::{name}"] = arr
-        for obj, fit in self.fits.items():
+        arrays["speed_rpm"] = self.speed_rpm
+        for term, plane in self.planes.items():
+            arrays[f"plane::{term}"] = plane
+        for obj in OBJECTIVES:
+            fit = self.fits[obj]
             arrays[f"fit::{obj}::coeffs"] = fit.coeffs
             arrays[f"fit::{obj}::meta"] = np.array(
                 [fit.degree, fit.center_w, fit.half_width_w, fit.rmse_pct, fit.paper_rmse_pct]
@@ -141,6 +177,8 @@ class GensetMaps:
                 lines=lines,
                 fits=fits,
                 build_time_s=t_build,
+                speed_rpm=z["speed_rpm"],
+                planes={t: z[f"plane::{t}"] for t in OBJECTIVES},
             )
 
 
@@ -195,6 +233,7 @@ def build_maps(cfg: VehicleConfig | None = None) -> GensetMaps:
 
     speed = speed_rpm[None, :] * np.pi / 30.0
     per_node: list[dict[str, dict[str, np.ndarray]]] = []
+    planes: dict[str, list[np.ndarray]] = {t: [] for t in OBJECTIVES}
     feasible_any = np.ones(n_p, dtype=bool)
     for t_c in node_temp_c:
         point = genset.at_electrical_power(speed, p_all[:, None], t_c + 273.15)
@@ -204,6 +243,7 @@ def build_maps(cfg: VehicleConfig | None = None) -> GensetMaps:
         node: dict[str, dict[str, np.ndarray]] = {}
         for obj in OBJECTIVES:
             cost = np.where(feas, cols[COST_COLUMN[obj]], np.inf)
+            planes[obj].append(cost)
             idx = np.argmin(cost, axis=1)[:, None]
             node[obj] = {
                 name: np.take_along_axis(np.broadcast_to(arr, feas.shape), idx, axis=1)[:, 0]
@@ -240,7 +280,55 @@ def build_maps(cfg: VehicleConfig | None = None) -> GensetMaps:
         lines=lines,
         fits=fits,
         build_time_s=time.perf_counter() - t_start,
+        speed_rpm=speed_rpm,
+        planes={t: np.stack(planes[t])[:, :k_max] for t in OBJECTIVES},
     )
+
+
+def _weighted(
+    weights: dict[str, float], ref: dict[str, float], costs: dict[str, np.ndarray]
+) -> np.ndarray:
+    """Σ w_i c_i / c_i,ref over the terms of ``weights``."""
+    out = np.zeros(np.shape(next(iter(costs.values()))))
+    for t, w in weights.items():
+        out = out + w * costs[t] / ref[t]
+    return out
+
+
+def add_objective(maps: GensetMaps, cfg: VehicleConfig, objective: str) -> str:
+    """Give ``maps`` the operating line, cost table and fit of ``objective`` (a weighted
+    one; a named one is already there) and return its canonical name.
+
+    At each (node temperature, P_gen) the line takes the engine speed of least weighted
+    cost Σ w_i c_i / c_i,ref over the searched speeds (the same grid and feasibility as
+    the named lines), and the genset is evaluated there for every column.
+    """
+    name = check_objective(objective)
+    if name in maps.lines:
+        return name
+    if maps.digest != cfg.digest():
+        raise ValueError("these maps were built for another vehicle configuration")
+    weights = objective_weights(name)
+    ref = maps.reference_rates()
+    total = _weighted(weights, ref, {t: maps.planes[t] for t in weights})
+    idx = np.argmin(total, axis=2)  # [n_T, K]
+    if not np.isfinite(np.take_along_axis(total, idx[..., None], axis=2)).all():
+        raise RuntimeError(f"{name}: some P_gen of the maps has no feasible speed")
+    genset = Genset(cfg)
+    rows = []
+    for i, t_c in enumerate(maps.node_temp_c):
+        speed = maps.speed_rpm[idx[i]] * np.pi / 30.0
+        point = genset.at_electrical_power(speed, maps.p_gen_w, t_c + 273.15)
+        cols = {k: np.asarray(v, float) for k, v in point.columns().items()}
+        cols["speed_rpm"] = maps.speed_rpm[idx[i]].astype(float)
+        rows.append(cols)
+    line = {k: np.stack([r[k] for r in rows]) for k in rows[0]}
+    line[WEIGHTED_COST_COLUMN] = _weighted(weights, ref, {t: line[COST_COLUMN[t]] for t in weights})
+    degrees = _degrees(cfg)
+    degree = max(degrees[t][0] for t in weights)
+    maps.lines[name] = line
+    maps.fits[name] = fit_costs(maps.p_gen_w, line[WEIGHTED_COST_COLUMN], degree, float("nan"))
+    return name
 
 
 def cache_dir() -> Path:

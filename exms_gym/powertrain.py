@@ -25,6 +25,7 @@ between node temperatures; generator losses for Eq. (17) from the table, bilinea
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -35,8 +36,8 @@ from exms_gym.actions import ActionMap
 from exms_gym.checks import finite as _finite
 from exms_gym.components.battery import BatteryPack
 from exms_gym.config import VehicleConfig, load_vehicle_config
-from exms_gym.maps import GensetMaps, load_maps
-from exms_gym.objectives import COST_COLUMN, OBJECTIVES, check_objective
+from exms_gym.maps import GensetMaps, add_objective, load_maps
+from exms_gym.objectives import check_objective, cost_column, is_named
 
 __all__ = ["BatteryStep", "GensetStep", "KernelParams", "Powertrain", "StepResult"]
 
@@ -127,7 +128,7 @@ class Powertrain:
     def __init__(
         self,
         cfg: VehicleConfig | None = None,
-        objective: str = "fuel",
+        objective: str | Mapping[str, float] = "fuel",
         costs: str = "poly",
         maps: GensetMaps | None = None,
     ):
@@ -137,6 +138,8 @@ class Powertrain:
             raise ValueError(f"unknown costs {costs!r}; expected 'poly' or 'table'")
         self.costs = costs
         self.maps = maps or load_maps(self.cfg)
+        if not is_named(self.objective):
+            add_objective(self.maps, self.cfg, self.objective)
         self.battery = BatteryPack(self.cfg.battery, self.cfg.reference)
         b = self.cfg.battery
         self.soc_min, self.soc_max = b.soc_min, b.soc_max
@@ -167,7 +170,8 @@ class Powertrain:
         tables = np.ascontiguousarray(
             np.stack(
                 [line["fuel_kg_s"], line["x_dest_genset_w"], line["x_heat_genset_w"],
-                 line["gen_p_loss_w"], line["speed_rpm"], line["eng_torque_nm"]]
+                 line["gen_p_loss_w"], line["speed_rpm"], line["eng_torque_nm"],
+                 line[cost_column(self.objective)]]
             )
         )  # fmt: skip
         fit = m.fits[self.objective]
@@ -178,7 +182,7 @@ class Powertrain:
             t_node_dx_c=float(m.node_temp_c[1] - m.node_temp_c[0]), tables=tables,
             coeffs=np.ascontiguousarray(fit.coeffs), poly_center_w=float(fit.center_w),
             poly_half_width_w=float(fit.half_width_w), use_poly=self.costs == "poly",
-            cost_row=OBJECTIVES.index(self.objective), t_amb_c=float(self.t0_c),
+            cost_row=6, t_amb_c=float(self.t0_c),
             h_w_per_k=float(g.heat_transfer_coeff_w_per_k),
             c_j_per_k=float(g.thermal_capacity_j_per_k), t_max_c=float(g.t_max_c),
             p_gen_min_w=float(self.p_gen_min_w), p_gen_max_w=float(self.p_gen_max_w),
@@ -312,5 +316,5 @@ class Powertrain:
             "node_temp_c": m.node_temp_c.copy(),
             "running_cost": np.asarray(cost, float),
             "gen_loss_w": m.line(self.objective)["gen_p_loss_w"].copy(),
-            "cost_column": np.array(COST_COLUMN[self.objective]),
+            "cost_column": np.array(cost_column(self.objective)),
         }

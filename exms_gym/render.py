@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from exms_gym.objectives import COST_UNIT
+from exms_gym.objectives import cost_unit
 
 __all__ = ["Dashboard"]
 
@@ -78,7 +78,7 @@ class Dashboard:
         ax[1, 0].plot(t, h[4])
         ax[1, 0].set_ylabel("T_gen (°C)")
         ax[1, 0].set_xlabel("t (s)")
-        unit = COST_UNIT[self.env.core.objective][1]
+        unit = cost_unit(self.env.core.objective)[1]
         ax[1, 1].plot(t, h[5])
         ax[1, 1].set_ylabel(f"cumulative {self.env.core.objective} ({unit})")
         ax[1, 1].set_xlabel("t (s)")

@@ -12,6 +12,13 @@ def _split(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
+def _objectives(text: str) -> list[str]:
+    """Objectives separated by ';' (or by ',' when none of them is a weighting)."""
+    if ";" in text or "=" in text:
+        return [s.strip() for s in text.split(";") if s.strip()]
+    return _split(text)
+
+
 def evaluate(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
     policies: Annotated[
@@ -29,7 +36,12 @@ def evaluate(
         Path | None, typer.Option("--cycle", help="A mission CSV instead of --missions.")
     ] = None,
     objectives: Annotated[
-        str, typer.Option("--objectives", help="Comma-separated objectives.")
+        str,
+        typer.Option(
+            "--objectives",
+            help="Comma-separated objectives; with weightings, separated by ';' "
+            "(fuel;fuel=1,heat_exergy=0.5).",
+        ),
     ] = "fuel,exergy_destruction,heat_exergy",
     grid: Annotated[
         str, typer.Option("--grid", help="DP reference grid: quick | paper | FILE.")
@@ -42,7 +54,7 @@ def evaluate(
 
     mission_list = [str(cycle)] if cycle is not None else _split(missions)
     try:
-        df = run(_split(policies), mission_list, _split(objectives), out, grid=grid)
+        df = run(_split(policies), mission_list, _objectives(objectives), out, grid=grid)
     except (PolicyError, MissionError, ValueError) as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(code=2) from None

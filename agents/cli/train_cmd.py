@@ -14,7 +14,11 @@ def train(
     out: Annotated[Path, typer.Option("--out", help="Output folder (model, logs, meta.json).")],
     algo: Annotated[str, typer.Option("--algo", help="ppo | sac.")] = "ppo",
     objective: Annotated[
-        str, typer.Option("--objective", help="fuel | exergy_destruction | heat_exergy.")
+        str,
+        typer.Option(
+            "--objective",
+            help="fuel | exergy_destruction | heat_exergy | weights (fuel=1,heat_exergy=0.5).",
+        ),
     ] = "fuel",
     missions: Annotated[
         str, typer.Option("--missions", help="Comma-separated training missions.")

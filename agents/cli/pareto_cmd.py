@@ -1,0 +1,36 @@
+"""``exms pareto``: the front between two objectives by weighted sums of DP optima."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def pareto(
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")],
+    mission: Annotated[str | None, typer.Option("--mission", help="Shipped mission.")] = None,
+    cycle: Annotated[Path | None, typer.Option("--cycle", help="Mission CSV.")] = None,
+    pair: Annotated[
+        str, typer.Option("--pair", help="Two of fuel, exergy_destruction, heat_exergy.")
+    ] = "fuel,heat_exergy",
+    points: Annotated[int, typer.Option("--points", help="Weightings from one to the other.")] = 11,
+    grid: Annotated[str, typer.Option("--grid", help="quick | paper | a grid YAML.")] = "quick",
+    costs: Annotated[str, typer.Option("--costs", help="poly | table.")] = "poly",
+    aux_kw: Annotated[float | None, typer.Option("--aux-kw", help="Auxiliary load [kW].")] = None,
+) -> None:
+    """Write front.csv (weights, the three totals, SOC_f, T_gen,max) and front.png."""
+    from agents.pareto import pareto_front
+
+    terms = tuple(t.strip() for t in pair.split(",") if t.strip())
+    try:
+        if len(terms) != 2:
+            raise ValueError(f"--pair takes two terms separated by a comma, got {pair!r}")
+        df = pareto_front(out, mission=mission, cycle=cycle, pair=(terms[0], terms[1]),
+                          points=points, grid=grid, costs=costs, aux_kw=aux_kw)  # fmt: skip
+    except ValueError as err:
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(code=2) from None
+    typer.echo(df.drop(columns=["mission"]).to_string(index=False))
+    typer.echo(f"wrote {out / 'front.csv'} and {out / 'front.png'}")

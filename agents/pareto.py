@@ -1,0 +1,120 @@
+"""Pareto fronts between two objectives by weighted sums of DP optima.
+
+For a pair (a, b) of the three terms and weights (1 − α, α), α = 0, 1/(n − 1), …, 1, each
+point is the DP optimum of the weighted objective ``a=1-α,b=α`` (:mod:`exms_gym.objectives`)
+on the mission; α = 0 and α = 1 are the named strategies themselves. ``front.csv`` holds
+each point's weights, the three totals (fuel [kg], |X_dest,genset| and |X_heat,genset|
+[MJ], from the model's tables along the optimum), SOC_f and T_gen,max, or the reason the
+DP refused it.
+
+A weighted sum reaches only the points of the front that lie on its convex hull: a
+non-convex stretch of the true front, if there is one, holds no optimum of any weighting
+and is bridged by the chord between its ends. The figure says so.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from exms_gym.objectives import OBJECTIVES, check_objective
+
+__all__ = ["FRONT_COLUMNS", "front_weights", "pareto_front"]
+
+FRONT_COLUMNS = (
+    "mission", "objective", "w_first", "w_second", "fuel_kg", "exergy_destruction_mj",
+    "heat_exergy_mj", "soc_final", "t_gen_max_c", "solve_time_s", "error",
+)  # fmt: skip
+
+
+def front_weights(pair: tuple[str, str], points: int) -> list[tuple[float, float, str]]:
+    """``points`` weightings (w_a, w_b, canonical objective name) from a alone to b alone.
+
+    Raises:
+        ValueError: an unknown or repeated term, or fewer than 2 points.
+    """
+    a, b = pair
+    for t in pair:
+        if t not in OBJECTIVES:
+            raise ValueError(f"--pair: unknown term {t!r}; expected two of {', '.join(OBJECTIVES)}")
+    if a == b:
+        raise ValueError(f"--pair: the two terms must differ, got {a!r} twice")
+    if not (isinstance(points, int) and points >= 2):
+        raise ValueError(f"--points must be an integer >= 2, got {points!r}")
+    out = []
+    for alpha in np.linspace(0.0, 1.0, points):
+        wa, wb = round(1.0 - float(alpha), 12), round(float(alpha), 12)
+        out.append((wa, wb, check_objective({a: wa, b: wb})))
+    return out
+
+
+def pareto_front(
+    out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
+    pair: tuple[str, str] = ("fuel", "heat_exergy"), points: int = 11, grid: str = "quick",
+    costs: str = "poly", aux_kw: float | None = None, progress: bool = False,
+    named: dict[str, dict[str, Any]] | None = None, log=print,
+) -> pd.DataFrame:  # fmt: skip
+    """Solve the front and write ``front.csv`` and ``front.png`` into ``out``.
+
+    ``named`` may hold the summaries of the named objectives already solved on the same
+    mission, grid and costs (``exms reproduce`` has them): their points are taken from
+    there instead of solved again; the strategy outside the pair is solved too, so that all
+    three are marked in the figure.
+    """
+    from agents.dp_runs import build_problem
+    from agents.reports.pareto import front_figure
+    from dp_benchmark.diagnostics import InfeasibleProblemError
+    from dp_benchmark.grid import load_grid
+    from dp_benchmark.results import simulate, summary
+    from dp_benchmark.solver import solve
+
+    weights = front_weights(pair, points)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    named = dict(named or {})
+    rows = []
+    name = mission if mission is not None else Path(str(cycle)).stem
+    for wa, wb, objective in weights:
+        row: dict[str, Any] = {"mission": name, "objective": objective, "w_first": wa,
+                               "w_second": wb, "error": ""}  # fmt: skip
+        summ = named.get(objective)
+        if summ is None:
+            p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
+                              costs=costs)  # fmt: skip
+            try:
+                sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False)
+            except InfeasibleProblemError as err:
+                row["error"] = f"infeasible: {err.reason} at stage {err.stage}"
+                log(f"{objective}: {row['error']}")
+                rows.append(row)
+                continue
+            summ = summary(simulate(p.pt, p.demand, sol), sol, mission=p.name,
+                           objective=objective, aux_power_kw=float(aux_kw or 0.0), costs=costs,
+                           dt_s=p.demand.dt_s, reference_rates=p.pt.maps.reference_rates())  # fmt: skip
+            if objective in OBJECTIVES:
+                named[objective] = summ
+            log(f"{objective}: fuel {summ['fuel_kg']:.4f} kg, heat {summ['heat_exergy_mj']:.3f} MJ")
+        for key in ("fuel_kg", "exergy_destruction_mj", "heat_exergy_mj", "soc_final",
+                    "t_gen_max_c", "solve_time_s"):  # fmt: skip
+            row[key] = summ[key]
+        rows.append(row)
+    for objective in OBJECTIVES:  # the third strategy, to mark it too
+        if objective in named:
+            continue
+        p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
+                          costs=costs)  # fmt: skip
+        try:
+            sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False)
+        except InfeasibleProblemError as err:
+            log(f"{objective}: not marked, infeasible: {err.reason} at stage {err.stage}")
+            continue
+        named[objective] = summary(simulate(p.pt, p.demand, sol), sol, mission=p.name,
+                                   objective=objective, aux_power_kw=float(aux_kw or 0.0),
+                                   costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
+    df = pd.DataFrame(rows, columns=list(FRONT_COLUMNS))
+    df.to_csv(out / "front.csv", index=False)
+    front_figure(df, pair, {o: s for o, s in named.items() if o in OBJECTIVES}, out / "front.png")
+    return df
