@@ -114,7 +114,7 @@ def pareto_front(
         named[objective] = summary(simulate(p.pt, p.demand, sol), sol, mission=p.name,
                                    objective=objective, aux_power_kw=float(aux_kw or 0.0),
                                    costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
-    df = pd.DataFrame(rows, columns=list(FRONT_COLUMNS))
+    df = pd.DataFrame(rows, columns=list(FRONT_COLUMNS)).astype({"error": str})
     df.to_csv(out / "front.csv", index=False)
     front_figure(df, pair, {o: s for o, s in named.items() if o in OBJECTIVES}, out / "front.png")
     return df

@@ -7,8 +7,10 @@ config hash, model code version, package version, grid, horizon) is unchanged:
 2. ``missions/``  the three Munson missions (Fig. 13);
 3. ``dp/<mission>/<objective>/``  the three strategies by DP on each mission, with the
    comparison figures (Figs. 15–24) and, on ``munson``, the table-costs EMS (Fig. 14);
-4. ``evaluate/``  the online policies against the DP optimum, where available;
-5. ``index.html`` ties them together with the findings and Table 3
+4. ``pareto/<mission>_<a>_<b>/``  the fuel–heat-exergy and fuel–destruction fronts by
+   weighted sums (:mod:`agents.pareto`);
+5. ``evaluate/``  the online policies against the DP optimum, where available;
+6. ``index.html`` ties them together with the findings and Table 3
    (:mod:`agents.reports.paper`).
 
 This module decides what to run and what is up to date; the solves are
@@ -28,6 +30,11 @@ from agents.reports.findings import MUNSON, findings
 from exms_gym import __version__
 from exms_gym.digest import digest
 from exms_gym.objectives import OBJECTIVES
+
+#: the fronts of the report, and the weightings on each (the two ends are the named
+#: strategies, solved already)
+FRONT_PAIRS = (("fuel", "heat_exergy"), ("fuel", "exergy_destruction"))
+FRONT_POINTS = 5
 
 __all__ = ["reproduce"]
 
@@ -147,6 +154,7 @@ def reproduce(
             out / "dp" / "munson" / "fig14_poly_vs_table.png",
         )
 
+    fronts = _fronts(out, grid, missions, mission_files, horizon_s, summaries, log)
     evaluation = _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log)
     cfg, sources = load_vehicle_config_with_sources()
     page = write_index(
@@ -154,9 +162,36 @@ def reproduce(
         mission_stats=mission_stats, fits=json.loads((out / "maps" / "fits.json").read_text()),
         summaries=summaries, failures=failures, found=findings(summaries, trajs),
         evaluation=evaluation, machine=machine_name(), wall_s=time.perf_counter() - t_all,
+        fronts=fronts,
     )  # fmt: skip
     log(f"report: {page} ({time.perf_counter() - t_all:.0f} s in all)")
     return page
+
+
+def _fronts(out, grid, missions, mission_files, horizon_s, summaries, log) -> dict:
+    """The fuel–heat-exergy and fuel–destruction fronts of every mission, each a part of
+    its own (skipped when up to date); the named strategies' points come from the
+    summaries solved above."""
+    from agents.pareto import pareto_front
+
+    fronts = {}
+    for name in missions:
+        named = {o: summaries[(name, o)] for o in OBJECTIVES if (name, o) in summaries}
+        for pair in FRONT_PAIRS:
+            folder = out / "pareto" / f"{name}_{pair[0]}_{pair[1]}"
+            stamp = _stamp(part="pareto", mission=name, pair=pair, points=FRONT_POINTS,
+                           grid=grid, horizon=horizon_s)  # fmt: skip
+            if _done(folder, stamp):
+                log(f"pareto {name} {pair[0]}-{pair[1]}: up to date, skipped")
+            else:
+                t = time.perf_counter()
+                pareto_front(folder, cycle=str(mission_files[name]), pair=pair,
+                             points=FRONT_POINTS, grid=grid, named=named,
+                             log=lambda _: None)  # fmt: skip
+                _mark(folder, stamp)
+                log(f"pareto {name} {pair[0]}-{pair[1]}: {time.perf_counter() - t:.0f} s")
+            fronts[(name, *pair)] = pd.read_csv(folder / "front.csv")
+    return fronts
 
 
 def _mission_figure(csv: Path, name: str, folder: Path) -> dict[str, float]:

@@ -95,6 +95,7 @@ def write_index(
     mission_stats: Mapping[str, Mapping[str, float]], fits: Mapping[str, Mapping[str, Any]],
     summaries: Summaries, failures: Mapping[tuple[str, str, str], str], found: list[Finding],
     evaluation: pd.DataFrame, machine: Mapping[str, Any], wall_s: float,
+    fronts: Mapping[tuple[str, str, str], pd.DataFrame] | None = None,
 ) -> Path:  # fmt: skip
     """Write ``out/index.html``; returns its path.
 
@@ -111,6 +112,7 @@ def write_index(
         evaluation: the evaluation's results (``evaluate/results.csv``).
         machine: :func:`dp_benchmark.results.machine_name`.
         wall_s: the time the whole report took.
+        fronts: per (mission, term a, term b), its ``front.csv`` (``pareto/<mission>_<a>_<b>/``).
     """
     out = Path(out)
     missions = list(mission_stats)
@@ -171,4 +173,22 @@ def write_index(
         "which the DP never does, so its gap is not like for like.</p>",
         html.table(evaluation_table(evaluation)),
     ]  # fmt: skip
+    if fronts:
+        body += [
+            "<h2>8. Pareto fronts between the objectives</h2>",
+            "<p>Each point is the DP optimum of the weighted objective (1 − w)·a + w·b, each "
+            "term divided by its rate at 100 kW and T0 on the fuel line (exms_gym/objectives.py); "
+            "w = 0 and w = 1 are the named strategies. Weighted sums find only the convex part "
+            "of a front: a non-convex stretch holds no optimum of any weighting.</p>",
+        ]
+        for (m, a, b), df in fronts.items():
+            cols = ["w_second", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
+                    "soc_final", "t_gen_max_c", "error"]  # fmt: skip
+            body.append(f"<h3>{html.escape(m)}: {html.escape(a)} – {html.escape(b)}</h3>")
+            shown = df[cols].rename(columns={"w_second": f"w ({b})", "error": "DP"})
+            shown["DP"] = [e if isinstance(e, str) and e else "solved" for e in shown["DP"]]
+            body.append(html.table(shown.astype(object).where(shown.notna(), "—")))
+            body.append(
+                _img(out / "pareto" / f"{m}_{a}_{b}" / "front.png", out, f"front {a}–{b}, {m}")
+            )
     return html.write_page(out / "index.html", "exms report", body)
