@@ -42,7 +42,7 @@ from agents.inputs import InputError, check_out_dir, checked, prepare_out_dir
 from agents.policies.interface import Policy, PolicyError
 from agents.policies.rollout import Trajectory, make_env, replay, simulate
 from exms_gym.digest import digest
-from exms_gym.objectives import OBJECTIVES, report_unit
+from exms_gym.objectives import OBJECTIVES, check_objective, report_unit
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -218,9 +218,8 @@ def check_inputs(policies: list[str], missions: list[str], objectives: list[str]
     if not objectives:
         raise InputError("objectives", f"no objective given; expected some of {OBJECTIVES}")
     for o in objectives:
-        if o not in OBJECTIVES:
-            raise InputError("objectives", f"unknown objective {o!r}; expected one of "
-                             f"{', '.join(OBJECTIVES)}")  # fmt: skip
+        with checked("objectives"):
+            check_objective(o)
     _check_policies(policies, objectives)
     if not missions:
         raise InputError("missions", "no mission given")
@@ -259,6 +258,7 @@ def evaluate(
 
     check_out_dir(out, overwrite=overwrite)
     check_inputs(policies, missions, objectives, grid)
+    objectives = [check_objective(o) for o in objectives]
     out = prepare_out_dir(out, overwrite=overwrite)
     rows: list[dict] = []
     notes: dict[str, Any] = {"grid": grid, "tuned": {}}

@@ -351,13 +351,12 @@ def _checked_inputs(algo, objective, out, missions, timesteps, hyperparams, resu
     from dp_benchmark.grid import load_grid
     from exms_gym.config import load_vehicle_config
     from exms_gym.env_missions import check_bounds, load_demand
-    from exms_gym.objectives import OBJECTIVES
+    from exms_gym.objectives import check_objective
 
     if algo not in ALGOS:
         raise InputError("algo", f"unknown algorithm {algo!r}; expected one of {', '.join(ALGOS)}")
-    if objective not in OBJECTIVES:
-        raise InputError("objective", f"unknown objective {objective!r}; expected one of "
-                         f"{', '.join(OBJECTIVES)}")  # fmt: skip
+    with checked("objective"):
+        check_objective(objective)
     with checked("hyperparams"):
         hp = load_hyperparams(algo, hyperparams)
     if timesteps is not None and (isinstance(timesteps, bool) or timesteps <= 0):
