@@ -186,3 +186,20 @@ def test_exms_pareto_refuses_bad_input_before_any_solve(tmp_path, args, match):
     assert res.exit_code == 2, res.output
     assert match in res.output and "Traceback" not in res.output
     assert not (tmp_path / "f" / "front.csv").exists()
+
+
+def test_the_online_policies_run_on_a_weighted_objective(cfg, maps):
+    from agents.policies.ecms import AdaptiveECMS, load_aecms_params
+    from agents.policies.rollout import make_env, simulate
+
+    objective = "fuel=1,heat_exergy=0.5"
+    p = load_aecms_params(objective)
+    f, h = load_aecms_params("fuel"), load_aecms_params("heat_exergy")
+    assert p["s0"] == pytest.approx((f["s0"] + 0.5 * h["s0"]) / 1.5)
+    pt = Powertrain(cfg, objective=objective, maps=maps)
+    tr = simulate(AdaptiveECMS(pt), make_env(pt, "munson"))
+    assert tr.objective == objective and abs(tr.soc_final - 0.6) < 0.02
+    ref = maps.reference_rates()
+    # the polynomial fit's running cost against the line's own terms: within 1 %
+    want = np.sum(tr.fuel_kg_s / ref["fuel"] + 0.5 * tr.x_heat_genset_w / ref["heat_exergy"])
+    assert tr.objective_value == pytest.approx(want, rel=0.01)

@@ -133,9 +133,21 @@ class AdaptiveECMS(ECMS):
 
 
 def load_aecms_params(objective: str, path: str | Path | None = None) -> dict[str, float]:
-    """The tuned A-ECMS parameters ``s0, kp, ki_per_s`` of one objective."""
+    """The tuned A-ECMS parameters ``s0, kp, ki_per_s`` of one objective.
+
+    A weighted objective without its own entry starts from its terms' parameters averaged
+    with its weights (an untuned starting point: the PI term corrects the factor online).
+    """
+    from exms_gym.objectives import check_objective, is_named, objective_weights
+
     file = Path(path) if path else AECMS_CONFIG
     data = yaml.safe_load(file.read_text())
+    name = check_objective(objective)
+    if not is_named(name) and name not in (data or {}).get("objectives", {}):
+        w = objective_weights(name)
+        parts = {t: load_aecms_params(t, path) for t in w}
+        total = sum(w.values())
+        return {k: sum(w[t] * parts[t][k] for t in w) / total for k in ("s0", "kp", "ki_per_s")}
     try:
         entry = data["objectives"][objective]
         return {k: float(entry[k]["value"]) for k in ("s0", "kp", "ki_per_s")}
