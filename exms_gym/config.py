@@ -360,3 +360,33 @@ def load_vehicle_config_with_sources(
 def load_vehicle_config(path: Path | str | None = None) -> VehicleConfig:
     """Load and validate a vehicle file (default: ``configs/vehicle/m_atv.yaml``)."""
     return load_vehicle_config_with_sources(path)[0]
+
+
+def with_overrides(cfg: VehicleConfig, overrides: dict[str, Any]) -> VehicleConfig:
+    """A copy of ``cfg`` with the values at dotted key paths replaced, validated anew.
+
+    >>> cfg = with_overrides(load_vehicle_config(), {"generator.heat_transfer_coeff_w_per_k": 40})
+    >>> cfg.generator.heat_transfer_coeff_w_per_k
+    40.0
+
+    Raises:
+        ConfigError: a key path that names no value of the configuration, or a value the
+            configuration refuses (the message names the key path).
+    """
+    data = cfg.model_dump()
+    for path, value in overrides.items():
+        parts = str(path).split(".")
+        node: Any = data
+        for i, part in enumerate(parts):
+            if not isinstance(node, dict) or part not in node:
+                where = ".".join(parts[: i + 1])
+                raise ConfigError(f"override {path}: unknown key path ({where} is not a key)")
+            if i < len(parts) - 1:
+                node = node[part]
+        if isinstance(node[parts[-1]], dict):
+            raise ConfigError(f"override {path}: names a section, not a value")
+        node[parts[-1]] = value
+    try:
+        return VehicleConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_errors(Path("overrides"), err)) from None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from agents.cli import dp_cmd, evaluate_cmd, maps_cmd, missions_cmd, train_cmd
+from agents.cli import dp_cmd, evaluate_cmd, maps_cmd, missions_cmd, sweep_cmd, train_cmd
 
 app = typer.Typer(
     name="exms",
@@ -17,6 +17,7 @@ app.add_typer(dp_cmd.app, name="dp")
 app.command("maps")(maps_cmd.maps)
 app.command("train")(train_cmd.train)
 app.command("evaluate")(evaluate_cmd.evaluate)
+app.command("sweep")(sweep_cmd.sweep)
 
 
 @app.command("reproduce")

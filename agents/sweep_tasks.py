@@ -1,0 +1,145 @@
+"""The work of one sweep run, as a Ray worker (or the sweep's own process) does it.
+
+:func:`execute_run` takes a run's payload (:class:`agents.sweep_spec.Run`) and returns its
+record: the metrics, the wall time and where it ran, or the error that stopped it. It
+never raises for a run that fails, so that a sweep goes on past it.
+
+- ``dp``: the mission's DP problem is solved on the grid (:mod:`dp_benchmark.solver`) and
+  its trajectory evaluated by the powertrain (:func:`dp_benchmark.results.summary`);
+- ``evaluate``: one policy runs the mission in ``ExergyHEV-v0`` (``dp``: the DP optimum
+  replayed), as :mod:`agents.evaluate` does, its cost corrected for the final SOC.
+
+The payload carries the mission's arrays, the vehicle config and the grid's values
+themselves, so that a worker on another machine needs the package but none of the
+sweep's files.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+__all__ = ["DP_METRICS", "EVALUATE_METRICS", "RUN_COLUMNS", "execute_run"]
+
+DP_METRICS = (
+    "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj", "objective_value", "objective_unit",
+    "soc_final", "t_gen_max_c", "forward_cost", "cost_to_go_initial", "solve_time_s",
+    "evaluations", "storage_mb", "peak_rss_mb",
+)  # fmt: skip
+EVALUATE_METRICS = ("objective_value_soc_corrected", "infeasible_steps")
+RUN_COLUMNS = ("status", "error", "wall_time_s", "hostname", "node_id", "pid", "finished_at")
+
+_POWERTRAINS: dict[tuple, Any] = {}
+
+
+def _powertrain(cfg, objective: str, costs: str):
+    """One powertrain per (vehicle, objective, costs) in a worker, reused by its runs."""
+    from exms_gym.powertrain import Powertrain
+
+    key = (cfg.digest(), objective, costs)
+    if key not in _POWERTRAINS:
+        if len(_POWERTRAINS) >= 8:
+            _POWERTRAINS.pop(next(iter(_POWERTRAINS)))
+        _POWERTRAINS[key] = Powertrain(cfg, objective=objective, costs=costs)
+    return _POWERTRAINS[key]
+
+
+def _mission(m: dict[str, Any]):
+    from exms_gym.missions.mission import Mission
+
+    return Mission(name=m["name"], description=m["description"], provenance=m["provenance"],
+                   time_s=m["time_s"], speed_mps=m["speed_mps"], grade=m["grade"],
+                   aux_power_w=m["aux_power_w"])  # fmt: skip
+
+
+def _dp(p: dict[str, Any]) -> dict[str, Any]:
+    from dp_benchmark.problem import PowertrainStageModel
+    from dp_benchmark.results import simulate, summary
+    from dp_benchmark.solver import solve
+    from exms_gym.demand import compute_demand
+
+    pt = _powertrain(p["cfg"], p["objective"], p["costs"])
+    demand = compute_demand(_mission(p["mission"]), pt.cfg)
+    sol = solve(PowertrainStageModel(pt, demand.p_req_w, demand.dt_s), p["grid"])
+    traj = simulate(pt, demand, sol)
+    summ = summary(traj, sol, mission=p["mission"]["name"], objective=p["objective"],
+                   aux_power_kw=float(p["aux_kw"] or 0.0), costs=p["costs"],
+                   dt_s=demand.dt_s)  # fmt: skip
+    return {k: summ[k] for k in DP_METRICS}
+
+
+def _evaluate(p: dict[str, Any], folder: Path) -> dict[str, Any]:
+    import pandas as pd
+    import yaml
+
+    from agents.evaluate import dp_reference, make_policy, result_row
+    from agents.policies.rollout import make_env, simulate
+    from exms_gym.soc_correction import SocCorrection
+
+    m = p["mission"]
+    path = folder / f"{m['name']}.csv"
+    cols = ("time_s", "speed_mps", "grade", "aux_power_w")
+    pd.DataFrame({c: m[c] for c in cols}).to_csv(path, index=False)
+    pt = _powertrain(p["cfg"], p["objective"], p["costs"])
+    mission = str(path)
+    if p["policy"] == "dp":
+        grid_file = folder / f"{p['grid'].name}.yaml"
+        grid_values = {k: v for k, v in p["grid"].as_dict().items() if k != "name"}
+        grid_file.write_text(yaml.safe_dump(grid_values))
+        ref = dp_reference(pt, mission, str(grid_file))
+        tr, j = ref.trajectory, ref.soc_corrected
+    else:
+        t0 = time.perf_counter()
+        pol = make_policy(p["policy"], pt, mission, {})
+        setup = time.perf_counter() - t0
+        tr = simulate(pol, make_env(pt, mission))
+        tr.wall_time_s += setup
+        corr = SocCorrection.from_powertrain(pt)
+        j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
+    tr.mission = m["name"]
+    row = result_row(tr, j, None)
+    keep = ("fuel_kg", "exergy_destruction_mj", "heat_exergy_mj", "soc_final",
+            "objective_value", *EVALUATE_METRICS)  # fmt: skip
+    return {k: row[k] for k in keep}
+
+
+def _where() -> dict[str, Any]:
+    node = ""
+    try:
+        import ray
+
+        if ray.is_initialized():
+            node = ray.get_runtime_context().get_node_id()
+    except ImportError:
+        pass
+    return {"hostname": socket.gethostname(), "node_id": node, "pid": os.getpid()}
+
+
+def execute_run(payload: dict[str, Any]) -> dict[str, Any]:
+    """Run one sweep run; its metrics and ``status: ok``, or ``status: failed`` with the
+    error (its type and message, and the traceback under ``traceback``)."""
+    t0 = time.perf_counter()
+    threads = payload.get("num_cpus")
+    if threads:
+        import numba
+
+        most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        numba.set_num_threads(max(1, min(int(threads), most)))
+    try:
+        if payload["kind"] == "dp":
+            rec = _dp(payload)
+        else:
+            with tempfile.TemporaryDirectory(prefix="exms-sweep-") as folder:
+                rec = _evaluate(payload, Path(folder))
+        rec.update(status="ok", error="")
+    except Exception as err:  # every failure of a run is recorded, and the sweep goes on
+        rec = {"status": "failed", "error": f"{type(err).__name__}: {err}",
+               "traceback": traceback.format_exc()}  # fmt: skip
+    rec.update(_where(), wall_time_s=time.perf_counter() - t0,
+               finished_at=time.strftime("%Y-%m-%dT%H:%M:%S%z"))  # fmt: skip
+    return rec
