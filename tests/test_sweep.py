@@ -151,6 +151,18 @@ def test_the_spec_refuses_bad_values_naming_the_key(change, fragment):
     assert fragment in str(info.value) and "s.yaml" in str(info.value)
 
 
+def test_the_readme_sweep_spec_is_valid():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("## Sweeps on Ray", 1)[1]
+    block = re.search(r"```yaml\n(.*?)```", section, flags=re.S).group(1)
+    runs = expand(parse_spec(yaml.safe_load(block), "README.md"))
+    assert len(runs) == 2 * 3 * 2 * 3 and len({r.key for r in runs}) == len(runs)
+    assert {r.inputs["objective"] for r in runs} == {"fuel", "exergy_destruction", "heat_exergy"}
+
+
 def test_the_paper_grid_asks_for_the_memory_its_solve_holds():
     runs = expand(parse_spec({"kind": "dp", "missions": ["munson-slope"], "grid": "paper"}))
     assert len(runs[0].payload["mission"]["time_s"]) == 1801
