@@ -40,6 +40,9 @@ INSTALL_HINT = 'Ray is not installed; install it with: pip install "exms[sweep]"
 INPUT_COLUMNS = ("kind", "mission", "cycle", "objective", "aux_kw", "grid", "costs",
                  "horizon_s", "policy")  # fmt: skip
 METRIC_COLUMNS = tuple(dict.fromkeys(DP_METRICS + EVALUATE_METRICS))
+# a local Ray's object store: the tasks' payloads and records are small (a mission's
+# arrays, a row), and what Ray keeps for its store it does not give the tasks' memory
+LOCAL_OBJECT_STORE_BYTES = 512 * 2**20
 
 
 def import_ray():
@@ -216,7 +219,7 @@ def run_sweep(
     """
     if not isinstance(spec, SweepSpec):
         spec = load_spec(spec)
-    runs = expand(spec)
+    runs = list({r.key: r for r in expand(spec)}.values())  # an axis value given twice runs once
     out = Path(out)
     table = ResultsTable(out / "results.csv", _columns(spec))
     old = table.statuses()
@@ -247,8 +250,12 @@ def run_sweep(
                 ray = import_ray()
                 started = not ray.is_initialized()
                 if started and address is None:
-                    ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
-                             log_to_driver=False)  # fmt: skip
+                    ray.init(
+                        num_cpus=num_cpus or os.cpu_count(),
+                        include_dashboard=False,
+                        log_to_driver=False,
+                        object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+                    )
                 elif started:
                     ray.init(address=address, log_to_driver=False)
                 try:

@@ -163,6 +163,9 @@ def _check(spec: SweepSpec, file: str, base: Path) -> SweepSpec:
 
     if not spec.missions and not spec.cycles:
         raise fail("missions", "give at least one mission or cycle file")
+    for axis in ("objectives", "aux_kw", "grid", "costs"):
+        if not getattr(spec, axis):
+            raise fail(axis, "give at least one value")
     known = list_missions()
     for i, m in enumerate(spec.missions):
         if m not in known:

@@ -7,14 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+import ray  # the sweep extra, which make test installs: pip install -e ".[test,sweep]"
 import yaml
 from typer.testing import CliRunner
 
 from agents.cli import app
 from agents.sweep import SweepError, expand, parse_spec, run_sweep
 from exms_gym.config import ConfigError, load_vehicle_config, with_overrides
-
-ray = pytest.importorskip("ray", reason="the sweep extra (pip install -e '.[sweep]')")
 
 COARSE = {"d_soc": 0.005, "d_temp_c": 5.0, "d_p_batt_w": 5000.0}
 WEIGHT_SETS = ["fuel", "exergy_destruction", {"heat_exergy": 1}]
