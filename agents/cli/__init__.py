@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import typer
 
-from agents.cli import dp_cmd, evaluate_cmd, maps_cmd, missions_cmd, pareto_cmd, train_cmd
+from agents.cli import (
+    dp_cmd,
+    evaluate_cmd,
+    maps_cmd,
+    missions_cmd,
+    pareto_cmd,
+    sweep_cmd,
+    train_cmd,
+)
 from agents.cli.common import refusing
 
 app = typer.Typer(
@@ -19,6 +27,7 @@ app.command("maps")(maps_cmd.maps)
 app.command("train")(train_cmd.train)
 app.command("evaluate")(evaluate_cmd.evaluate)
 app.command("pareto")(pareto_cmd.pareto)
+app.command("sweep")(sweep_cmd.sweep)
 
 
 @app.command("reproduce")
