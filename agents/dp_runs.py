@@ -17,11 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from exms_gym.cache import atomic_write, load_or_none
 from exms_gym.digest import digest
 from exms_gym.objectives import OBJECTIVES
 
 __all__ = [
     "Comparison",
+    "checkpointing",
     "Problem",
     "build_problem",
     "compare",
@@ -68,25 +70,57 @@ def build_problem(
     return Problem(pt, demand, PowertrainStageModel(pt, demand.p_req_w, demand.dt_s), name)
 
 
+def checkpointing(resume: bool = True, *key: Any):
+    """The checkpoints of the DP runs: under ``$EXMS_CACHE_DIR/dp/checkpoints``, keyed by
+    the problem's digest and ``key``, saved every ``$EXMS_CHECKPOINT_EVERY_S`` seconds
+    (default 30) of backward pass; ``resume=False`` starts a solve over.
+
+    Raises:
+        ValueError: ``EXMS_CHECKPOINT_EVERY_S`` is not a positive number.
+    """
+    import math
+    import os
+
+    from dp_benchmark.checkpoint import CHECKPOINT_EVERY_S, Checkpointing
+    from exms_gym.maps import cache_dir
+
+    text = os.environ.get("EXMS_CHECKPOINT_EVERY_S", "").strip()
+    try:
+        every_s = float(text) if text else CHECKPOINT_EVERY_S
+    except ValueError:
+        every_s = math.nan
+    if not (math.isfinite(every_s) and every_s > 0):
+        raise ValueError(f"EXMS_CHECKPOINT_EVERY_S must be a positive number of seconds, got "
+                         f"{text!r}")  # fmt: skip
+    return Checkpointing(cache_dir() / "dp" / "checkpoints", resume=resume, every_s=every_s,
+                         key=list(key))  # fmt: skip
+
+
 def solve_mission(
     out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
     aux_kw: float | None = None, objective: str = "fuel", grid: str = "quick",
-    costs: str = "poly", progress: bool = True,
+    costs: str = "poly", progress: bool = True, resume: bool = True,
 ) -> dict[str, Any]:  # fmt: skip
     """Solve one problem (see :func:`build_problem`) on ``grid`` and write its
     ``trajectory.csv``, ``summary.json`` and figures into ``out``; returns the summary.
 
+    The backward pass is checkpointed (:func:`checkpointing`): an interrupted solve run
+    again resumes where it stopped, unless ``resume`` is ``False``.
+
     Raises:
         InfeasibleProblemError: the DP finds no feasible control sequence on the grid.
+        SolveInterrupted: interrupted (SIGINT); the same call resumes it.
     """
     from agents.reports.dp import write_results
     from dp_benchmark.grid import load_grid
     from dp_benchmark.results import simulate, summary
     from dp_benchmark.solver import solve
+    from exms_gym.maps import model_version
 
     p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
                       costs=costs)  # fmt: skip
-    sol = solve(p.model, load_grid(grid), progress=progress)
+    ckpt = checkpointing(resume, p.pt.cfg.digest(), model_version(), objective, costs)
+    sol = solve(p.model, load_grid(grid), progress=progress, checkpoint=ckpt)
     traj = simulate(p.pt, p.demand, sol)
     summ = summary(traj, sol, mission=p.name, objective=objective,
                    aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
@@ -94,18 +128,23 @@ def solve_mission(
     return summ
 
 
-def solve_problem_file(problem: str | Path, out: str | Path, progress: bool = True) -> dict:
+def solve_problem_file(
+    problem: str | Path, out: str | Path, progress: bool = True, resume: bool = True
+) -> dict:
     """Solve an exported problem file; write ``p_batt_w.csv`` and ``summary.json`` (the
-    optimal cost next to the one stored in the file) into ``out``; returns the summary."""
+    optimal cost next to the one stored in the file) into ``out``; returns the summary.
+    Checkpointed and resumed as :func:`solve_mission`."""
     import numpy as np
 
     from dp_benchmark.export import axes_from_arrays, read_problem
     from dp_benchmark.problem import TableStageModel
     from dp_benchmark.solver import solve
+    from exms_gym.digest import files_digest
 
     data = read_problem(problem)
     model = TableStageModel(data)
-    sol = solve(model, axes_from_arrays(data), progress=progress)
+    ckpt = checkpointing(resume, files_digest([problem]))
+    sol = solve(model, axes_from_arrays(data), progress=progress, checkpoint=ckpt)
     stored = float(np.ravel(data["optimal_cost"])[0]) if "optimal_cost" in data else None
     summ = {
         "problem": str(problem),
@@ -189,8 +228,9 @@ def compare(
         sub = base / objective
         key = inputs_key(mission, cycle, aux_kw, objective, grid, costs)
         done = sub / "summary.json"
-        if done.exists() and json.loads(done.read_text()).get("inputs_key") == key:
-            summ = json.loads(done.read_text())
+        prev = load_or_none(done, lambda f: json.loads(f.read_text()), "DP result")
+        if prev is not None and prev.get("inputs_key") == key:
+            summ = prev
             log(f"{objective}: already solved, skipped")
         else:
             try:
@@ -202,7 +242,8 @@ def compare(
                 log(f"{objective}: {err}")
                 continue
             summ["inputs_key"] = key
-            done.write_text(json.dumps(summ, indent=2))
+            text = json.dumps(summ, indent=2)
+            atomic_write(done, lambda f, text=text: f.write_text(text))
         result.summaries.append(summ)
         trajs[objective] = pd.read_csv(sub / "trajectory.csv")
     if not result.summaries:

@@ -35,6 +35,7 @@ import numpy as np
 
 from agents.policies.interface import Policy, PolicyError
 from agents.policies.rollout import Trajectory, make_env, replay, simulate
+from exms_gym.cache import CacheDamaged, atomic_write, load_or_none
 from exms_gym.digest import digest
 from exms_gym.objectives import OBJECTIVES, report_unit
 
@@ -98,23 +99,39 @@ def dp_reference(pt, mission: str, grid: str = "quick", cache: bool = True) -> D
     key = digest(pt.objective, pt.costs, pt.cfg.digest(), repr(g), source_digest(),
                  np.asarray(p_req), length=20)  # fmt: skip
     file = _cache_dir() / f"{key}.npz"
-    cached = cache and file.is_file()
-    if cached:
-        with np.load(file) as z:
-            p_batt, solve_s = z["p_batt_w"], float(z["solve_time_s"])
+    hit = (
+        load_or_none(file, lambda f: _load_reference(f, key, p_req.size), "DP reference cache")
+        if cache
+        else None
+    )  # a damaged file is a miss (one warning line), solved again and replaced
+    cached = hit is not None
+    if hit is not None:
+        p_batt, solve_s = hit
     else:
         t0 = time.perf_counter()
         sol = solve(PowertrainStageModel(pt, p_req), g, store_policy=False)
         solve_s = time.perf_counter() - t0
         p_batt = np.asarray(sol.p_batt_w, float)
         if cache:
-            file.parent.mkdir(parents=True, exist_ok=True)
-            np.savez(file, p_batt_w=p_batt, solve_time_s=solve_s)
+            atomic_write(file, lambda f: np.savez(f, p_batt_w=p_batt, solve_time_s=solve_s,
+                                                 key=np.array(key)))  # fmt: skip
     tr = replay(env, p_batt, name="dp")
     tr.wall_time_s = solve_s
     corr = SocCorrection.from_powertrain(pt)
     j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
     return DPReference(tr, j, solve_s, str(grid), cached)
+
+
+def _load_reference(file: Path, key: str, n_stages: int) -> tuple[np.ndarray, float]:
+    """The P_batt sequence and solve time of a DP reference file, checked against its key
+    and the mission's length."""
+    with np.load(file, allow_pickle=False) as z:
+        if str(z["key"]) != key:
+            raise CacheDamaged(f"the file holds the entry {str(z['key'])!r}, not {key!r}")
+        p_batt, solve_s = z["p_batt_w"], float(z["solve_time_s"])
+    if p_batt.shape != (n_stages,) or not np.isfinite(p_batt).all():
+        raise CacheDamaged(f"P_batt of shape {p_batt.shape} (or not finite), not ({n_stages},)")
+    return p_batt, solve_s
 
 
 def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None) -> Policy:

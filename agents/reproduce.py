@@ -26,6 +26,7 @@ import pandas as pd
 
 from agents.reports.findings import MUNSON, findings
 from exms_gym import __version__
+from exms_gym.cache import atomic_write, load_or_none
 from exms_gym.digest import digest
 from exms_gym.objectives import OBJECTIVES
 
@@ -41,14 +42,27 @@ def _stamp(**parts: object) -> str:
                    "dp": source_digest(), "version": __version__, **parts})  # fmt: skip
 
 
-def _done(folder: Path, stamp: str) -> bool:
-    f = folder / "stamp.json"
-    return f.is_file() and json.loads(f.read_text()).get("stamp") == stamp
+def _read_stamp(file: Path) -> str:
+    return str(json.loads(file.read_text())["stamp"])
+
+
+def _read_output(file: Path) -> object:
+    return json.loads(file.read_text()) if file.suffix == ".json" else pd.read_csv(file)
+
+
+def _done(folder: Path, stamp: str, *outputs: str) -> bool:
+    """Whether the part in ``folder`` is stamped ``stamp`` and its ``outputs`` (JSON or CSV
+    files) read back; a damaged stamp or output is one warning line and the part is redone."""
+    if load_or_none(folder / "stamp.json", _read_stamp, "reproduce stamp") != stamp:
+        return False
+    return all(
+        load_or_none(folder / name, _read_output, "reproduce output") is not None
+        for name in outputs
+    )
 
 
 def _mark(folder: Path, stamp: str) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "stamp.json").write_text(json.dumps({"stamp": stamp}))
+    atomic_write(folder / "stamp.json", lambda f: f.write_text(json.dumps({"stamp": stamp})))
 
 
 def _mission_csv(name: str, horizon_s: int | None, folder: Path) -> Path:
@@ -89,7 +103,7 @@ def reproduce(
     t_all = time.perf_counter()
 
     stamp = _stamp(part="maps")
-    if _done(out / "maps", stamp):
+    if _done(out / "maps", stamp, "fits.json"):
         log("maps: up to date, skipped")
     else:
         t = time.perf_counter()
@@ -117,7 +131,7 @@ def reproduce(
         folder = out / "dp" / name / key
         stamp = _stamp(part="dp", mission=name, objective=obj, costs=costs, grid=grid,
                        horizon=horizon_s)  # fmt: skip
-        if _done(folder, stamp):
+        if _done(folder, stamp, "summary.json", "trajectory.csv"):
             summ = json.loads((folder / "summary.json").read_text())
             log(f"dp {name} {obj} ({costs}): up to date, skipped")
         else:
@@ -182,7 +196,7 @@ def _evaluate(out, grid, missions, mission_files, horizon_s, retrain, log) -> pd
     folder = out / "evaluate"
     stamp = _stamp(part="evaluate", grid=grid, horizon=horizon_s, missions=missions,
                    retrain=retrain)  # fmt: skip
-    if _done(folder, stamp):
+    if _done(folder, stamp, "results.csv"):
         log("evaluate: up to date, skipped")
         return pd.read_csv(folder / "results.csv")
     policies = list(BUILTIN_POLICIES)

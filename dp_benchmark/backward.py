@@ -9,7 +9,9 @@ slope's extension of the nearest solved row, cells past a row's feasible T_gen r
 T_gen penalty's. The cost-to-go of every stage is kept in float32 and the policy as
 uint16 control indices; the T side of the next stage is tabulated on another thread while
 the kernel runs. Alongside, every stage keeps the viable T_gen bound per SOC row for the
-forward pass (:func:`dp_benchmark.kernels.viable_temp_kernel`).
+forward pass (:func:`dp_benchmark.kernels.viable_temp_kernel`). With a checkpoint
+(:mod:`dp_benchmark.checkpoint`) the completed stages and the loop's scalars are saved
+every so often and on an interrupt, and a rerun resumes from them to the same result.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from dp_benchmark.checkpoint import BackwardCheckpoint, LoopState, SolveInterrupted
 from dp_benchmark.diagnostics import empty_box_error
 from dp_benchmark.grid import GridAxes
 from dp_benchmark.kernels import (
@@ -64,6 +67,8 @@ class BackwardPass:
     evaluations: int
     time_s: float
     temp_side_s: float  # of which tabulating the T side (on its own thread)
+    resumed_stages: int = 0  # stages read back from a checkpoint instead of solved
+    checkpoint_s: float = 0.0  # time spent saving checkpoints (this run)
 
 
 def terminal_slope(cost_bound: float, tol: float, factor: float = 10.0) -> float:
@@ -95,6 +100,7 @@ def backward_pass(
     store_policy: bool = True,
     kernel: str = "numba",
     tie_rtol: float = 4e-7,
+    checkpoint: BackwardCheckpoint | None = None,
 ) -> BackwardPass:
     """Solve J_k for every stage, from the last back to the first.
 
@@ -110,10 +116,14 @@ def backward_pass(
         kernel: ``"numba"`` (fused parallel stencil kernel) or ``"numpy"``.
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
+        checkpoint: resume from it if it holds completed stages, save into it every so
+            often and on an interrupt.
 
     Raises:
         InfeasibleProblemError: at the first stage (from the end) whose whole box is
             infeasible.
+        SolveInterrupted: on an interrupt (SIGINT) with a ``checkpoint``, once the stages
+            completed are saved.
     """
     n, dt = model.n_stages, model.dt_s
     n_s, n_t, _ = axes.shape
@@ -141,11 +151,23 @@ def backward_pass(
     scale_next = _abs_max_finite(cost_to_go[n])
     t_viable = np.full((n + 1, n_s + 1), -np.inf)
     t_viable[n, :n_s] = model.t_gen_max_c
+    arrays = {"cost_to_go": cost_to_go, "policy": policy, "t_viable": t_viable}
+    prior_s, k_start = 0.0, n - 1
+    restored = checkpoint.restore(arrays) if checkpoint is not None else None
+    if restored is not None:
+        k_start, scale_next = int(restored["next_stage"]), float(restored["scale_next"])
+        evaluations, prior_s = int(restored["evaluations"]), float(restored["elapsed_s"])
+        t_side_s = float(restored["temp_side_s"])
+    # the loop's scalars after the last completed stage (what a checkpoint saves)
+    state = LoopState(next_stage=k_start, scale_next=scale_next, evaluations=evaluations,
+                      elapsed_s=prior_s, temp_side_s=t_side_s)  # fmt: skip
     pool = ThreadPoolExecutor(max_workers=1)
-    with _progress(progress, n) as bar, pool, _numba_threads(threads):
-        task = bar.add_task("backward", total=n, rate="-")
-        ahead = pool.submit(tables, n - 1)
-        for k in range(n - 1, -1, -1):
+    saving = _saved_on_interrupt(checkpoint, arrays, state)
+    with _progress(progress, n) as bar, pool, _numba_threads(threads), saving:
+        task = bar.add_task("backward", total=n, rate="-", completed=n - 1 - k_start)
+        if k_start >= 0:
+            ahead = pool.submit(tables, k_start)
+        for k in range(k_start, -1, -1):
             tt, coef, t_tab = ahead.result()
             t_side_s += t_tab
             if k > 0:
@@ -183,11 +205,32 @@ def backward_pass(
             # the tie tolerance scales with the solved cost-to-go, not with the T penalty
             scale_next = _abs_max_finite(cost_to_go[k])
             _extend_temp(cost_to_go[k], axes.temp_c, min(f0, i0), max(f1, i1), slope_t)
-            done = n - k
             el = time.perf_counter() - t0
-            bar.update(task, advance=1, rate=f"{done / max(el, 1e-9):.1f}")
-    backward_s = time.perf_counter() - t0
-    return BackwardPass(cost_to_go, policy, t_viable, evaluations, backward_s, t_side_s)
+            state.update(next_stage=k - 1, scale_next=scale_next, evaluations=evaluations,
+                         elapsed_s=prior_s + el, temp_side_s=t_side_s)  # fmt: skip
+            if checkpoint is not None and checkpoint.due():
+                checkpoint.save(arrays, state)
+            bar.update(task, advance=1, rate=f"{(k_start + 1 - k) / max(el, 1e-9):.1f}")
+    backward_s = prior_s + time.perf_counter() - t0
+    return BackwardPass(
+        cost_to_go, policy, t_viable, evaluations, backward_s, t_side_s,
+        resumed_stages=n - 1 - k_start,
+        checkpoint_s=checkpoint.save_s if checkpoint is not None else 0.0,
+    )  # fmt: skip
+
+
+@contextmanager
+def _saved_on_interrupt(checkpoint: BackwardCheckpoint | None, arrays: dict, state: LoopState):
+    """On an interrupt, save the stages completed into ``checkpoint`` and raise
+    :class:`SolveInterrupted` (a plain interrupt without a checkpoint)."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        if checkpoint is None:
+            raise
+        checkpoint.save(arrays, state)
+        n = arrays["t_viable"].shape[0] - 1
+        raise SolveInterrupted(n - 1 - int(state["next_stage"]), n, checkpoint.folder) from None
 
 
 def _progress(enabled: bool, total: int):

@@ -115,6 +115,8 @@ def summary(
         "evaluations_per_s": sol.evaluations_per_s,
         "storage_mb": sol.storage_bytes / 1e6,
         "peak_rss_mb": peak_rss_mb(),
+        "checkpoint_s": sol.timings.get("checkpoint_s", 0.0),
+        "resumed_stages": int(sol.timings.get("resumed_stages", 0)),
         "kernel": sol.kernel,
         "machine": machine_name(),
     }

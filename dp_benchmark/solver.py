@@ -25,17 +25,23 @@ state, or the terminal window out of reach), otherwise at the first stage (from 
 where no grid state is feasible, or in the forward pass at a dead end it cannot undo.
 
 :func:`solve` sets the problem up (axes, SOC tables, reachable box, penalty slopes), runs
-the backward pass, then the forward pass, and gathers both in a :class:`DPSolution`.
+the backward pass, then the forward pass, and gathers both in a :class:`DPSolution`. With
+a :class:`~dp_benchmark.checkpoint.Checkpointing` the backward pass is checkpointed under
+its folder, keyed by the problem's digest: an interrupted solve
+(:class:`~dp_benchmark.checkpoint.SolveInterrupted`) run again resumes where it stopped,
+to the same result, and the checkpoint is removed once the solve is complete.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from dp_benchmark.backward import backward_pass, terminal_slope
+from dp_benchmark.checkpoint import BackwardCheckpoint, Checkpointing, problem_key
 from dp_benchmark.diagnostics import InfeasibleProblemError
 from dp_benchmark.forward import forward_pass
 from dp_benchmark.grid import DPGrid, GridAxes, make_axes
@@ -106,6 +112,7 @@ def solve(
     store_policy: bool = True,
     kernel: str = "numba",
     tie_rtol: float = 4e-7,
+    checkpoint: Checkpointing | None = None,
 ) -> DPSolution:
     """Solve the DP problem of ``model`` on ``grid``.
 
@@ -119,6 +126,11 @@ def solve(
         kernel: ``"numba"`` (fused parallel kernel) or ``"numpy"`` (plain vectorized).
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
+        checkpoint: checkpoint the backward pass (and resume it) under this folder.
+
+    Raises:
+        InfeasibleProblemError: the DP finds no feasible control sequence on the grid.
+        SolveInterrupted: interrupted with a ``checkpoint``, the completed stages saved.
     """
     t_setup = time.perf_counter()
     axes = grid if isinstance(grid, GridAxes) else make_axes(grid, model)
@@ -136,17 +148,32 @@ def solve(
     # 10-20 % and made the optimum lose to a charge-sustaining ECMS by about 5 %).
     slope = terminal_slope(cost_bound / max(n, 1), tol, TERMINAL_STAGES)
     slope_t = terminal_slope(cost_bound, axes.temp_c[1] - axes.temp_c[0], T_PENALTY_FACTOR)
+    ckpt = None
+    if checkpoint is not None:
+        from dp_benchmark.source import source_digest
+
+        key = problem_key(model, axes, st, box, slope, slope_t, kernel, tie_rtol, store_policy,
+                          source_digest(), checkpoint.key)  # fmt: skip
+        ckpt = BackwardCheckpoint(Path(checkpoint.folder) / key, key, checkpoint.every_s,
+                                  checkpoint.resume)  # fmt: skip
     setup_s = time.perf_counter() - t_setup
 
     bw = backward_pass(
         model, axes, st, box, slope, slope_t,
         progress=progress, store_policy=store_policy, kernel=kernel, tie_rtol=tie_rtol,
+        checkpoint=ckpt,
     )  # fmt: skip
     cost_to_go, policy, t_viable = bw.cost_to_go, bw.policy, bw.t_viable_c
 
     tf = time.perf_counter()
     fwd = forward_pass(model, axes, cost_to_go, tie_rtol, t_viable)
     forward_s = time.perf_counter() - tf
+    timings = {"setup_s": setup_s, "temp_side_s": bw.temp_side_s}
+    if ckpt is not None:
+        timings.update(checkpoint_s=bw.checkpoint_s, checkpoint_saves=float(ckpt.saves),
+                       checkpoint_disk_mb=ckpt.disk_bytes() / 1e6,
+                       resumed_stages=float(bw.resumed_stages))  # fmt: skip
+        ckpt.discard()
     storage = cost_to_go.nbytes + t_viable.nbytes + (policy.nbytes if policy is not None else 0)
     return DPSolution(
         axes=axes,
@@ -158,7 +185,7 @@ def solve(
         evaluations=bw.evaluations,
         storage_bytes=int(storage),
         kernel=kernel,
-        timings={"setup_s": setup_s, "temp_side_s": bw.temp_side_s},
+        timings=timings,
         t_viable_c=t_viable,
         **fwd,
     )

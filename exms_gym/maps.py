@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exms_gym.cache import CacheDamaged, atomic_write, load_or_none
 from exms_gym.components.genset import Genset
 from exms_gym.config import VehicleConfig, load_vehicle_config
 from exms_gym.digest import files_digest
@@ -103,15 +104,13 @@ class GensetMaps:
             arrays[f"fit::{obj}::meta"] = np.array(
                 [fit.degree, fit.center_w, fit.half_width_w, fit.rmse_pct, fit.paper_rmse_pct]
             )
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + f".tmp{os.getpid()}.npz")
         # numpy's stubs let **arrays reach the keyword allow_pickle (bool); every key here is
         # an array name ("line::...", "fit::...", ...)
-        np.savez(tmp, **arrays)  # type: ignore[arg-type]
-        tmp.replace(path)
+        atomic_write(path, lambda tmp: np.savez(tmp, **arrays))  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: Path) -> GensetMaps:
+        """The maps saved in ``path`` (see :meth:`check` for their verification)."""
         with np.load(path, allow_pickle=False) as z:
             lines: dict[str, dict[str, np.ndarray]] = {}
             fits: dict[str, PolyFit] = {}
@@ -140,6 +139,24 @@ class GensetMaps:
                 fits=fits,
                 build_time_s=t_build,
             )
+
+    def check(self, digest: str) -> GensetMaps:
+        """``self`` if it holds the maps of the configuration ``digest``: every objective's
+        line and fit, shaped [n_T, K] over the P_gen and node axes, finite; else
+        :class:`~exms_gym.cache.CacheDamaged`."""
+        shape = (self.node_temp_c.size, self.p_gen_w.size)
+        if self.digest != digest:
+            raise CacheDamaged(f"maps of configuration {self.digest}, not {digest}")
+        for obj in OBJECTIVES:
+            cols = self.lines.get(obj, {})
+            if COST_COLUMN[obj] not in cols:
+                raise CacheDamaged(f"no {obj} line")
+            for name, arr in cols.items():
+                if arr.shape != shape or not np.isfinite(arr).all():
+                    raise CacheDamaged(f"line {obj}/{name}: shape {arr.shape} or not finite")
+            if self.fits[obj].coeffs.shape != (shape[0], self.fits[obj].degree + 1):
+                raise CacheDamaged(f"fit {obj}: shape {self.fits[obj].coeffs.shape}")
+        return self
 
 
 def _degrees(cfg: VehicleConfig) -> dict[str, tuple[int, float]]:
@@ -259,11 +276,9 @@ def load_maps(cfg: VehicleConfig | None = None, *, rebuild: bool = False) -> Gen
     if not rebuild and path in _MEMORY:
         return _MEMORY[path]
     maps = None
-    if not rebuild and path.is_file():
-        try:
-            maps = GensetMaps.load(path)
-        except (OSError, KeyError, ValueError):
-            maps = None  # a damaged cache file is rebuilt below
+    if not rebuild:  # a damaged file is a miss (one warning line), rebuilt and replaced
+        key = cfg.digest()
+        maps = load_or_none(path, lambda p: GensetMaps.load(p).check(key), "genset maps cache")
     if maps is None:
         maps = build_maps(cfg)
         maps.save(path)

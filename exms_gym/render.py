@@ -3,11 +3,14 @@
 A callback object, not code inside ``step()``: the environment hands it each step's
 ``info`` (:meth:`Dashboard.record`, a few array writes) and asks for a frame on
 ``render()`` (:meth:`Dashboard.draw`, matplotlib on the Agg canvas for ``rgb_array``,
-a window for ``human``).
+a window for ``human``). Without a display (a non-interactive matplotlib backend, as on a
+cluster node) ``human`` warns once and draws off-screen: ``render()`` then returns
+``None`` as it does with a window, so that checkers and scripts run headless.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -17,6 +20,7 @@ from exms_gym.objectives import COST_UNIT
 __all__ = ["Dashboard"]
 
 _FIELDS = ("p_req_w", "p_gen_w", "p_batt_w", "soc", "t_gen_c", "cum_cost")
+_NON_INTERACTIVE = ("agg", "pdf", "svg", "ps", "cairo", "pgf", "template")
 
 
 class Dashboard:
@@ -25,13 +29,17 @@ class Dashboard:
     def __init__(self, env, human: bool = False, width_px: int = 640, height_px: int = 480):
         import matplotlib
 
-        if human and matplotlib.get_backend().lower() in ("agg", "pdf", "svg", "ps", "cairo"):
-            raise ValueError(
-                f"render_mode='human' needs an interactive matplotlib backend; the backend is "
-                f"{matplotlib.get_backend()!r} (no display). Use render_mode='rgb_array'."
+        backend = matplotlib.get_backend().lower()
+        window = human and backend not in _NON_INTERACTIVE
+        if human and not window:
+            warnings.warn(
+                f"render_mode='human' has no display (matplotlib backend {backend!r}): the "
+                "dashboard is drawn off-screen; use render_mode='rgb_array' for its frames",
+                stacklevel=3,
             )
         self.env = env
         self.human = human
+        self._window = window  # a human dashboard with a window to draw in
         self.width_px, self.height_px = width_px, height_px
         n = int(env.core.mission_steps.max())
         self._hist = np.full((len(_FIELDS), n), np.nan)
@@ -50,7 +58,7 @@ class Dashboard:
 
     def _figure(self):
         if self._fig is None:
-            if self.human:
+            if self._window:
                 import matplotlib.pyplot as plt
 
                 self._fig = plt.figure(figsize=(self.width_px / 100, self.height_px / 100))
@@ -83,17 +91,19 @@ class Dashboard:
         ax[1, 1].set_ylabel(f"cumulative {self.env.core.objective} ({unit})")
         ax[1, 1].set_xlabel("t (s)")
         fig.tight_layout()
-        if self.human:
+        if self._window:
             import matplotlib.pyplot as plt
 
             plt.pause(1.0 / self.env.metadata["render_fps"])
             return None
         fig.canvas.draw()
+        if self.human:  # off-screen: drawn, nothing returned
+            return None
         rgba = np.asarray(fig.canvas.buffer_rgba())
         return np.ascontiguousarray(rgba[..., :3])
 
     def close(self) -> None:
-        if self._fig is not None and self.human:
+        if self._fig is not None and self._window:
             import matplotlib.pyplot as plt
 
             plt.close(self._fig)

@@ -28,12 +28,16 @@ def reproduce(
 ) -> None:
     """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report."""
     from agents.reproduce import reproduce as run
+    from dp_benchmark.checkpoint import SolveInterrupted
 
     try:
         run(out, grid=grid, retrain=retrain, horizon_s=horizon_s)
     except ValueError as err:  # an unknown grid or an invalid configuration
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(code=2) from None
+    except SolveInterrupted as err:  # the parts done are kept, the DP solve checkpointed
+        typer.echo(f"{err}; run the same command again to resume", err=True)
+        raise typer.Exit(code=130) from None
 
 
 def main() -> None:

@@ -40,23 +40,34 @@ def solve_cmd(
     problem: str = typer.Option(None, "--problem", help="Solve an exported problem file."),
     out: str = typer.Option("reports/dp", "--out", help="Output folder."),
     progress: bool = _PROGRESS,
+    resume: bool = typer.Option(
+        True, "--resume/--no-resume", help="Resume an interrupted solve of the same problem."
+    ),
 ) -> None:
-    """Solve one optimal-control problem by DP and write its results."""
+    """Solve one optimal-control problem by DP and write its results.
+
+    The backward pass is checkpointed: interrupted (Ctrl-C, or killed), the same command
+    resumes it where it stopped, to the same result; --no-resume starts over."""
     from rich import print as rprint
 
     from agents.dp_runs import solve_mission, solve_problem_file
+    from dp_benchmark.checkpoint import SolveInterrupted
 
     if problem is None:
         _one_source(mission, cycle)
     try:
         if problem is not None:
-            summ = solve_problem_file(problem, out, progress)
+            summ = solve_problem_file(problem, out, progress, resume=resume)
         else:
             summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
                                  objective=objective, grid=grid, costs=costs,
-                                 progress=progress)  # fmt: skip
+                                 progress=progress, resume=resume)  # fmt: skip
     except ValueError as err:  # InfeasibleProblemError among them
         raise _fail(err) from None
+    except SolveInterrupted as err:
+        typer.echo(f"{err}; run the same command again to resume (--no-resume starts over)",
+                   err=True)  # fmt: skip
+        raise typer.Exit(130) from None
     rprint({k: summ[k] for k in summ if k not in ("machine", "grid")})
 
 
@@ -99,6 +110,7 @@ def compare_cmd(
     Each objective's result is written as soon as it is solved; a rerun skips objectives
     already solved with the same inputs."""
     from agents.dp_runs import compare
+    from dp_benchmark.checkpoint import SolveInterrupted
 
     if mission is None and cycle is None:
         mission = "munson"
@@ -108,6 +120,9 @@ def compare_cmd(
                          costs=costs, progress=progress, log=typer.echo)  # fmt: skip
     except ValueError as err:  # an invalid input; refused objectives are in the result
         raise _fail(err) from None
+    except SolveInterrupted as err:
+        typer.echo(f"{err}; run the same command again to resume", err=True)
+        raise typer.Exit(130) from None
     if result.table3 is None:
         raise typer.Exit(2)
     typer.echo(result.table3)

@@ -1,0 +1,199 @@
+"""Every disk cache is written atomically and verified on load: a damaged file (truncated,
+empty, or holding something else) is a cache miss with one warning line, then rebuilt."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from exms_gym.cache import atomic_write, load_or_none
+
+DAMAGE = ("truncated", "empty", "other")
+
+
+def _damage(file: Path, how: str, other: Path | None = None) -> None:
+    if how == "truncated":
+        os.truncate(file, min(7000, file.stat().st_size // 2))
+    elif how == "empty":
+        os.truncate(file, 0)
+    else:
+        assert other is not None
+        file.write_bytes(other.read_bytes())
+
+
+def _warned(caplog, what: str) -> list[str]:
+    lines = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    return [m for m in lines if m.startswith(f"damaged {what}")]
+
+
+# -- the helper ----------------------------------------------------------------------------
+def test_atomic_write_replaces_whole_or_leaves_the_old_file(tmp_path):
+    f = tmp_path / "sub" / "a.json"
+    atomic_write(f, lambda p: p.write_text('{"v": 1}'))
+    assert json.loads(f.read_text()) == {"v": 1}
+
+    def fails(p: Path) -> None:
+        p.write_text('{"v": 2')  # half written, then the writer dies
+        raise RuntimeError("killed")
+
+    with pytest.raises(RuntimeError):
+        atomic_write(f, fails)
+    assert json.loads(f.read_text()) == {"v": 1}
+    assert [p.name for p in f.parent.iterdir()] == ["a.json"]  # no temporary file left
+    atomic_write(tmp_path / "b.npz", lambda p: np.savez(p, x=np.arange(3)))
+    with np.load(tmp_path / "b.npz") as z:  # np.savez kept the name (suffix .npz)
+        np.testing.assert_array_equal(z["x"], np.arange(3))
+
+
+def test_load_or_none_warns_one_line_on_damage_and_is_silent_on_a_miss(tmp_path, caplog):
+    f = tmp_path / "a.json"
+    assert load_or_none(f, lambda p: json.loads(p.read_text()), "test cache") is None
+    assert not caplog.records
+    f.write_text('{"v": ')
+    assert load_or_none(f, lambda p: json.loads(p.read_text()), "test cache") is None
+    (line,) = _warned(caplog, "test cache")
+    assert str(f) in line and "JSONDecodeError" in line and "\n" not in line
+
+    def interrupted(p: Path) -> None:
+        raise KeyboardInterrupt
+
+    f.write_text("{}")
+    with pytest.raises(KeyboardInterrupt):
+        load_or_none(f, interrupted, "test cache")
+
+
+# -- genset maps ---------------------------------------------------------------------------
+@pytest.mark.parametrize("how", DAMAGE)
+def test_a_damaged_maps_cache_is_rebuilt(how, tmp_path, cfg, maps, monkeypatch, caplog):
+    from exms_gym import maps as maps_mod
+
+    monkeypatch.setenv("EXMS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(maps_mod, "_MEMORY", {})
+    path = maps_mod.maps_cache_path(cfg)
+    maps.save(path)
+    other = tmp_path / "other.npz"  # the maps of another configuration
+    dataclasses.replace(maps, digest="0123456789abcdef").save(other)
+    _damage(path, how, other)
+    calls = []
+    monkeypatch.setattr(maps_mod, "build_maps", lambda c: calls.append(1) or maps)
+    got = maps_mod.load_maps(cfg)
+    assert calls == [1] and got is maps
+    assert len(_warned(caplog, "genset maps cache")) == 1
+    # the rebuilt maps replaced the damaged file
+    back = maps_mod.GensetMaps.load(path).check(cfg.digest())
+    np.testing.assert_array_equal(back.cost_table("fuel"), maps.cost_table("fuel"))
+
+
+def test_maps_of_wrong_shape_fail_their_check(maps):
+    from exms_gym.cache import CacheDamaged
+
+    line = dict(maps.lines["fuel"])
+    line["fuel_kg_s"] = line["fuel_kg_s"][:, :-1]
+    bad = dataclasses.replace(maps, lines={**maps.lines, "fuel": line})
+    with pytest.raises(CacheDamaged, match="fuel"):
+        bad.check(maps.digest)
+
+
+# -- the DP reference of the evaluation ----------------------------------------------------
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("dpref")
+    t = np.arange(121.0)
+    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
+    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
+        folder / "short.csv", index=False
+    )
+    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
+    return folder
+
+
+@pytest.mark.parametrize("how", DAMAGE)
+def test_a_damaged_dp_reference_is_solved_again(how, short, tmp_path, monkeypatch, caplog):
+    from agents.evaluate import dp_reference
+    from exms_gym.powertrain import Powertrain
+
+    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: tmp_path)
+    pt = Powertrain(objective="fuel")
+    args = (pt, str(short / "short.csv"), str(short / "grid.yaml"))
+    first = dp_reference(*args)
+    (file,) = tmp_path.glob("*.npz")
+    other = tmp_path / "other.npz"  # an entry of another key
+    np.savez(other, p_batt_w=np.zeros(120), solve_time_s=1.0, key=np.array("another"))
+    _damage(file, how, other)
+    again = dp_reference(*args)
+    assert not again.cached and len(_warned(caplog, "DP reference cache")) == 1
+    assert again.soc_corrected == first.soc_corrected
+    third = dp_reference(*args)  # the damaged file was replaced
+    assert third.cached and third.soc_corrected == first.soc_corrected
+    assert len(_warned(caplog, "DP reference cache")) == 1
+
+
+# -- the DP comparison's solved objectives --------------------------------------------------
+def test_a_damaged_comparison_result_is_solved_again(tmp_path, caplog):
+    from agents.dp_runs import compare
+
+    t = np.arange(41.0)
+    pd.DataFrame({"time_s": t, "speed_mps": np.minimum(0.4 * t, 8.0), "grade": 0.01}).to_csv(
+        tmp_path / "c.csv", index=False
+    )
+    said: list[str] = []
+    kw = {"cycle": tmp_path / "c.csv", "progress": False, "log": said.append}
+    compare(tmp_path / "cmp", **kw)
+    want = json.loads((tmp_path / "cmp" / "fuel" / "summary.json").read_text())
+    os.truncate(tmp_path / "cmp" / "fuel" / "summary.json", 100)
+    said.clear()
+    compare(tmp_path / "cmp", **kw)
+    assert said.count("fuel: already solved, skipped") == 0
+    assert sum("already solved" in s for s in said) == 2
+    assert len(_warned(caplog, "DP result")) == 1
+    got = json.loads((tmp_path / "cmp" / "fuel" / "summary.json").read_text())
+    assert got["forward_cost"] == want["forward_cost"]
+
+
+# -- the DP checkpoint -----------------------------------------------------------------------
+@pytest.mark.parametrize("how", DAMAGE)
+def test_a_damaged_checkpoint_starts_the_solve_over(how, tmp_path, monkeypatch, caplog):
+    from dp_benchmark.checkpoint import BackwardCheckpoint, Checkpointing, SolveInterrupted
+    from dp_benchmark.grid import DPGrid
+    from dp_benchmark.problem import TableStageModel
+    from dp_benchmark.solver import solve
+    from dp_benchmark.synthetic import synthetic_arrays
+
+    model = TableStageModel(synthetic_arrays(n_stages=80))
+    grid = DPGrid(d_soc=0.002, d_temp_c=5.0, d_p_batt_w=2000.0)
+    want = solve(model, grid)
+    ck = Checkpointing(tmp_path / "ck", every_s=0.0)
+    real = BackwardCheckpoint.save
+
+    def save_then_stop(self, arrays, state):  # an interrupt right after a save at mid-pass
+        real(self, arrays, state)
+        if state["next_stage"] < 40 and not hasattr(self, "stopped"):
+            self.stopped = True
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(BackwardCheckpoint, "save", save_then_stop)
+    with pytest.raises(SolveInterrupted) as info:
+        solve(model, grid, checkpoint=ck)
+    monkeypatch.setattr(BackwardCheckpoint, "save", real)
+    folder = info.value.folder
+    if how == "other":  # flipped bytes in the cost-to-go of a saved stage
+        with open(folder / "cost_to_go.npy", "r+b") as f:
+            f.seek(-4096, os.SEEK_END)
+            data = bytearray(f.read(64))
+            f.seek(-4096, os.SEEK_END)
+            f.write(bytes(b ^ 0xFF for b in data))
+    else:
+        _damage(folder / ("state.json" if how == "empty" else "cost_to_go.npy"), how)
+    got = solve(model, grid, checkpoint=ck)
+    assert len(_warned(caplog, "DP checkpoint")) == 1
+    assert got.timings["resumed_stages"] == 0
+    np.testing.assert_array_equal(got.cost_to_go, want.cost_to_go)
+    np.testing.assert_array_equal(got.p_batt_w, want.p_batt_w)
+    assert not folder.exists()
