@@ -242,8 +242,7 @@ def compare(
                 log(f"{objective}: {err}")
                 continue
             summ["inputs_key"] = key
-            text = json.dumps(summ, indent=2)
-            atomic_write(done, lambda f, text=text: f.write_text(text))
+            _write_json(done, summ)
         result.summaries.append(summ)
         trajs[objective] = pd.read_csv(sub / "trajectory.csv")
     if not result.summaries:
@@ -255,3 +254,8 @@ def compare(
                                     grid=grid, costs=costs, machine=machine_name())  # fmt: skip
     (base / "table3.md").write_text(result.table3)
     return result
+
+
+def _write_json(path: Path, value: Any) -> None:
+    text = json.dumps(value, indent=2)
+    atomic_write(path, lambda f: f.write_text(text))

@@ -228,7 +228,7 @@ def _saved_on_interrupt(checkpoint: BackwardCheckpoint | None, arrays: dict, sta
     except KeyboardInterrupt:
         if checkpoint is None:
             raise
-        checkpoint.save(arrays, state)
+        checkpoint.save(arrays, state, wait=True)
         n = arrays["t_viable"].shape[0] - 1
         raise SolveInterrupted(n - 1 - int(state["next_stage"]), n, checkpoint.folder) from None
 

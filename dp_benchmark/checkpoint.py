@@ -8,11 +8,13 @@ loop carries from one stage to the next (the cost-to-go scale of the tie toleran
 evaluation count, the time spent so far) and a CRC-32 of every block of stages written.
 
 The backward pass solves the stages from the last to the first, so the stages completed
-since the previous save form one block of whole leading-axis slices: a save writes that
-block into the files (``pwrite`` from the arrays in memory, no copy and no mapping, so
-the process's memory does not grow), flushes it to disk and only then replaces
-``state.json`` atomically. A run killed at any moment leaves a state that describes data
-already on disk. Resuming reads the completed stages back into the freshly allocated
+since the previous save form one block of whole leading-axis slices, which the backward
+pass no longer changes: a save writes that block into the files on a writer thread while
+the backward pass goes on (straight from the arrays in memory, no copy and no mapping, so
+the process's memory does not grow) and only then replaces ``state.json`` atomically. A
+run killed at any moment leaves a state that describes data already written; after a
+crash of the machine, a block the system had not yet written back fails its CRC. A save
+that fails (a full disk) is one warning line, and the solve goes on without checkpoints. Resuming reads the completed stages back into the freshly allocated
 arrays, checks their CRCs and carries on from the next stage with the saved scalars: the
 result is bit-identical to an uninterrupted solve. A checkpoint that does not read back
 (a missing or short file, a CRC or a key that does not match) is one warning line and
@@ -22,10 +24,12 @@ the solve starts over.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import time
 import zlib
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +38,8 @@ import numpy as np
 
 from exms_gym.cache import CacheDamaged, atomic_write, load_or_none
 from exms_gym.digest import digest
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "CHECKPOINT_EVERY_S",
@@ -105,11 +111,16 @@ class BackwardCheckpoint:
         self.key = key
         self.every_s = float(every_s)
         self.resume = resume
-        self.save_s = 0.0  # time spent saving, this run
+        self.enabled = True  # False once a save failed (the solve goes on without)
+        self.save_s = 0.0  # time the backward pass spent in saves, this run
+        self.write_s = 0.0  # time the writes took (mostly on the writer thread)
         self.saves = 0
         self._blocks: list[list[int]] = []  # [k_lo, k_hi, crc per array] saved so far
-        self._saved_from: int | None = None  # lowest stage on disk (None: no file yet)
+        self._saved_from: int | None = None  # lowest stage saved (None: no file yet)
         self._last = time.perf_counter()
+        self._writer: ThreadPoolExecutor | None = None
+        self._pending: Future | None = None
+        self._failed: OSError | None = None
 
     # -- resume -------------------------------------------------------------------------
     def restore(self, arrays: dict[str, np.ndarray | None]) -> LoopState | None:
@@ -135,9 +146,9 @@ class BackwardCheckpoint:
         saved = json.loads(file.read_text())
         if saved.get("version") != _VERSION or saved.get("key") != self.key:
             raise CacheDamaged(f"a checkpoint of another problem ({saved.get('key')})")
-        present = [name for name in _ARRAYS if arrays.get(name) is not None]
-        if sorted(saved["arrays"]) != sorted(present):
-            raise CacheDamaged(f"arrays {saved['arrays']}, not {present}")
+        present = saved["arrays"]  # in the order of the CRCs of every block
+        if sorted(present) != sorted(n for n in _ARRAYS if arrays.get(n) is not None):
+            raise CacheDamaged(f"a checkpoint of the arrays {present}")
         blocks = saved["blocks"]
         # check every block first (through a one-stage buffer), so that a damaged
         # checkpoint leaves the arrays as they were; then read the blocks into them
@@ -167,7 +178,7 @@ class BackwardCheckpoint:
         return crc
 
     def _read_block(self, name: str, full: np.ndarray, k_lo: int, k_hi: int) -> None:
-        view = memoryview(full[k_lo:k_hi]).cast("B")
+        view = full[k_lo:k_hi].data.cast("B")
         with open(self.folder / f"{name}.npy", "rb") as f:
             f.seek(_data_offset(f, full) + k_lo * _stage_bytes(full))
             if f.readinto(view) != view.nbytes:
@@ -176,47 +187,93 @@ class BackwardCheckpoint:
     # -- save ---------------------------------------------------------------------------
     def due(self) -> bool:
         """Whether ``every_s`` seconds have passed since the last save (or the start)."""
-        return time.perf_counter() - self._last >= self.every_s
+        return self.enabled and time.perf_counter() - self._last >= self.every_s
 
-    def save(self, arrays: dict[str, np.ndarray | None], state: LoopState) -> None:
-        """Write the stages completed since the last save (``state["next_stage"] + 1`` up
-        to there) into the files, flush them, then replace ``state.json``."""
+    def save(self, arrays: dict[str, np.ndarray | None], state: LoopState, wait: bool = False):
+        """Save the stages completed since the last save (``state["next_stage"] + 1`` up
+        to there): written into the files, then ``state.json`` replaced, on a writer
+        thread while the backward pass goes on (those stages no longer change), or before
+        returning with ``wait``. A save waits for the previous one to end first."""
         t0 = time.perf_counter()
+        self._wait()
+        if not self.enabled:
+            return
         present = {name: a for name, a in arrays.items() if a is not None}
-        first = next(iter(present.values()))
         k_lo = int(state["next_stage"]) + 1
-        if self._saved_from is None:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            for name, a in present.items():
-                _create(self.folder / f"{name}.npy", a)
-            self._saved_from = first.shape[0]
         k_hi = self._saved_from
-        if k_lo < k_hi:
-            crcs = []
-            for name, a in present.items():
-                crcs.append(self._write_block(name, a, k_lo, k_hi))
-            self._blocks.append([k_lo, k_hi, *crcs])
-            self._saved_from = k_lo
-        record = {"version": _VERSION, "key": self.key, "arrays": list(present),
-                  "blocks": self._blocks, "state": dict(state)}  # fmt: skip
-        atomic_write(self.folder / "state.json", lambda f: f.write_text(json.dumps(record)))
+        self._saved_from = k_lo
+        job = (present, k_lo, k_hi, dict(state))
+        if wait:
+            self._write(*job)
+            self._report()
+        else:
+            if self._writer is None:
+                self._writer = ThreadPoolExecutor(max_workers=1)
+            self._pending = self._writer.submit(self._write, *job)
         self.saves += 1
         self.save_s += time.perf_counter() - t0
         self._last = time.perf_counter()
 
+    def _write(self, present: dict[str, np.ndarray], k_lo: int, k_hi: int | None,
+               state: dict) -> None:  # fmt: skip
+        try:
+            t0 = time.perf_counter()
+            first = next(iter(present.values()))
+            if k_hi is None:  # the first save: the files, their data still holes
+                self.folder.mkdir(parents=True, exist_ok=True)
+                for name, a in present.items():
+                    _create(self.folder / f"{name}.npy", a)
+                k_hi = first.shape[0]
+            if k_lo < k_hi:
+                crcs = [self._write_block(name, a, k_lo, k_hi) for name, a in present.items()]
+                self._blocks.append([k_lo, k_hi, *crcs])
+            record = {"version": _VERSION, "key": self.key, "arrays": list(present),
+                      "blocks": self._blocks, "state": state}  # fmt: skip
+            text = json.dumps(record)
+            atomic_write(self.folder / "state.json", lambda f: f.write_text(text))
+            self.write_s += time.perf_counter() - t0
+        except OSError as err:  # e.g. a full disk: the solve goes on without checkpoints
+            self._failed = err
+
+    def _wait(self) -> None:
+        """Wait for the save on the writer thread, if any, and report its failure."""
+        if self._pending is not None:
+            self._pending.result()
+            self._pending = None
+        self._report()
+
+    def _report(self) -> None:
+        if self._failed is not None and self.enabled:
+            log.warning("could not write the DP checkpoint %s (%s): the solve goes on without "
+                        "checkpoints", self.folder, self._failed)  # fmt: skip
+            self.enabled = False
+            shutil.rmtree(self.folder, ignore_errors=True)
+
     def _write_block(self, name: str, a: np.ndarray, k_lo: int, k_hi: int) -> int:
-        block = memoryview(a[k_lo:k_hi]).cast("B")
-        with open(self.folder / f"{name}.npy", "r+b") as f:
-            offset = _data_offset(f, a) + k_lo * _stage_bytes(a)
+        block = a[k_lo:k_hi].data.cast("B")
+        with open(self.folder / f"{name}.npy", "r+b", buffering=0) as f:
+            f.seek(_data_offset(f, a) + k_lo * _stage_bytes(a))
             done = 0
             while done < block.nbytes:
-                done += os.pwrite(f.fileno(), block[done:], offset + done)
-            os.fsync(f.fileno())
+                done += f.write(block[done:])
+        # not flushed to disk here (the system writes it back without holding the solve
+        # up): a killed process loses nothing written, and after a crash of the machine
+        # the CRCs tell a block that never reached the disk
         return zlib.crc32(block)
 
     def discard(self) -> None:
         """Remove the checkpoint (the solve is complete)."""
+        self.close()
         shutil.rmtree(self.folder, ignore_errors=True)
+
+    def close(self) -> None:
+        """Wait for the last save and stop the writer thread."""
+        try:
+            self._wait()
+        finally:
+            if self._writer is not None:
+                self._writer.shutdown()
+                self._writer = None
 
     def disk_bytes(self) -> int:
         """The bytes the checkpoint's files hold on disk now."""

@@ -158,19 +158,29 @@ def solve(
                                   checkpoint.resume)  # fmt: skip
     setup_s = time.perf_counter() - t_setup
 
-    bw = backward_pass(
-        model, axes, st, box, slope, slope_t,
-        progress=progress, store_policy=store_policy, kernel=kernel, tie_rtol=tie_rtol,
-        checkpoint=ckpt,
-    )  # fmt: skip
+    try:
+        bw = backward_pass(
+            model, axes, st, box, slope, slope_t,
+            progress=progress, store_policy=store_policy, kernel=kernel, tie_rtol=tie_rtol,
+            checkpoint=ckpt,
+        )  # fmt: skip
+        tf = time.perf_counter()
+        fwd = forward_pass(model, axes, bw.cost_to_go, tie_rtol, bw.t_viable_c)
+        forward_s = time.perf_counter() - tf
+    except KeyboardInterrupt:  # the checkpoint is kept for the rerun
+        if ckpt is not None:
+            ckpt.close()
+        raise
+    except BaseException:  # an infeasible problem (or a failure) has nothing to resume
+        if ckpt is not None:
+            ckpt.discard()
+        raise
     cost_to_go, policy, t_viable = bw.cost_to_go, bw.policy, bw.t_viable_c
-
-    tf = time.perf_counter()
-    fwd = forward_pass(model, axes, cost_to_go, tie_rtol, t_viable)
-    forward_s = time.perf_counter() - tf
     timings = {"setup_s": setup_s, "temp_side_s": bw.temp_side_s}
     if ckpt is not None:
-        timings.update(checkpoint_s=bw.checkpoint_s, checkpoint_saves=float(ckpt.saves),
+        ckpt.close()
+        timings.update(checkpoint_s=bw.checkpoint_s, checkpoint_write_s=ckpt.write_s,
+                       checkpoint_saves=float(ckpt.saves),
                        checkpoint_disk_mb=ckpt.disk_bytes() / 1e6,
                        resumed_stages=float(bw.resumed_stages))  # fmt: skip
         ckpt.discard()

@@ -172,8 +172,8 @@ def test_a_damaged_checkpoint_starts_the_solve_over(how, tmp_path, monkeypatch, 
     ck = Checkpointing(tmp_path / "ck", every_s=0.0)
     real = BackwardCheckpoint.save
 
-    def save_then_stop(self, arrays, state):  # an interrupt right after a save at mid-pass
-        real(self, arrays, state)
+    def save_then_stop(self, arrays, state, wait=False):  # an interrupt after a mid-pass save
+        real(self, arrays, state, wait)
         if state["next_stage"] < 40 and not hasattr(self, "stopped"):
             self.stopped = True
             raise KeyboardInterrupt
@@ -197,3 +197,28 @@ def test_a_damaged_checkpoint_starts_the_solve_over(how, tmp_path, monkeypatch, 
     np.testing.assert_array_equal(got.cost_to_go, want.cost_to_go)
     np.testing.assert_array_equal(got.p_batt_w, want.p_batt_w)
     assert not folder.exists()
+
+
+def test_a_checkpoint_that_cannot_be_written_leaves_the_solve_going(tmp_path, monkeypatch, caplog):
+    import errno
+
+    from dp_benchmark import checkpoint as ck_mod
+    from dp_benchmark.grid import DPGrid
+    from dp_benchmark.problem import TableStageModel
+    from dp_benchmark.solver import solve
+    from dp_benchmark.synthetic import synthetic_arrays
+
+    model = TableStageModel(synthetic_arrays(n_stages=40))
+    grid = DPGrid(d_soc=0.002, d_temp_c=5.0, d_p_batt_w=2000.0)
+    want = solve(model, grid)
+
+    def full(file, a):
+        raise OSError(errno.ENOSPC, "No space left on device", str(file))
+
+    monkeypatch.setattr(ck_mod, "_create", full)
+    got = solve(model, grid, checkpoint=ck_mod.Checkpointing(tmp_path / "ck", every_s=0.0))
+    lines = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(lines) == 1 and "could not write the DP checkpoint" in lines[0]
+    assert "No space left" in lines[0]
+    np.testing.assert_array_equal(got.p_batt_w, want.p_batt_w)
+    assert not (tmp_path / "ck").exists() or not any((tmp_path / "ck").iterdir())

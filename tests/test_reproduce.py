@@ -125,3 +125,24 @@ def test_the_evaluation_and_findings_tables_follow_their_data(report, html_table
     assert _table_with(tables, "direction agrees") == [
         {k: str(v) for k, v in r.items()} for r in expected
     ]
+
+
+def test_a_damaged_stamp_or_output_redoes_its_part_only(report, caplog):
+    import json
+    import os
+
+    from agents.reproduce import reproduce
+
+    out, _ = report
+    fuel = out / "dp" / "munson" / "fuel"
+    want = json.loads((fuel / "summary.json").read_text())
+    os.truncate(fuel / "stamp.json", 0)  # an empty stamp
+    os.truncate(out / "dp" / "munson-slope" / "fuel" / "summary.json", 10)  # a cut output
+    said = []
+    reproduce(out, grid="quick", horizon_s=60, progress=False, log=said.append)
+    redone = [s for s in said if s.startswith("dp ") and "up to date" not in s]
+    assert [s.split(":")[0] for s in redone] == ["dp munson fuel (poly)",
+                                                 "dp munson-slope fuel (poly)"]  # fmt: skip
+    warned = [r.getMessage() for r in caplog.records if r.getMessage().startswith("damaged")]
+    assert len(warned) == 2 and all("\n" not in w for w in warned)
+    assert json.loads((fuel / "summary.json").read_text())["forward_cost"] == want["forward_cost"]
