@@ -145,7 +145,7 @@ class BackwardCheckpoint:
     def _read(self, file: Path, arrays: dict[str, np.ndarray | None]) -> LoopState:
         saved = json.loads(file.read_text())
         if saved.get("version") != _VERSION or saved.get("key") != self.key:
-            raise CacheDamaged(f"a checkpoint of another problem ({saved.get('key')})")
+            raise CacheDamaged(f"of another problem or solver version ({saved.get('key')})")
         present = saved["arrays"]  # in the order of the CRCs of every block
         if sorted(present) != sorted(n for n in _ARRAYS if arrays.get(n) is not None):
             raise CacheDamaged(f"a checkpoint of the arrays {present}")
@@ -316,7 +316,7 @@ class SolveInterrupted(KeyboardInterrupt):
 
     def __init__(self, stages_done: int, n_stages: int, folder: Path) -> None:
         super().__init__(
-            f"interrupted after {stages_done} of {n_stages} stages of the backward pass; "
-            f"the checkpoint {folder} resumes it"
+            f"interrupted after {stages_done} of {n_stages} stages of the backward pass, "
+            f"saved in {folder}"
         )
         self.stages_done, self.n_stages, self.folder = stages_done, n_stages, folder

@@ -152,10 +152,12 @@ def solve(
     if checkpoint is not None:
         from dp_benchmark.source import source_digest
 
-        key = problem_key(model, axes, st, box, slope, slope_t, kernel, tie_rtol, store_policy,
-                          source_digest(), checkpoint.key)  # fmt: skip
-        ckpt = BackwardCheckpoint(Path(checkpoint.folder) / key, key, checkpoint.every_s,
-                                  checkpoint.resume)  # fmt: skip
+        # one folder per problem; a checkpoint of another version of the solver in it is
+        # not resumed (its key differs) but replaced
+        name = problem_key(model, axes, st, box, slope, slope_t, kernel, tie_rtol,
+                           store_policy, checkpoint.key)  # fmt: skip
+        ckpt = BackwardCheckpoint(Path(checkpoint.folder) / name, f"{name}-{source_digest()}",
+                                  checkpoint.every_s, checkpoint.resume)  # fmt: skip
     setup_s = time.perf_counter() - t_setup
 
     try:

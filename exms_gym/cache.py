@@ -24,6 +24,17 @@ T = TypeVar("T")
 log = logging.getLogger(__name__)
 
 
+def _read_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+# a cache file gets the permissions of any new file (a temporary file's are owner-only);
+# read once, at import, before any thread of this package writes files
+_FILE_MODE = 0o666 & ~_read_umask()
+
+
 class CacheDamaged(Exception):
     """A loader's own check of a cache file failed (raised to :func:`load_or_none`)."""
 
@@ -44,6 +55,7 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object]) -> Path:
         writer(tmp)
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
+        os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -47,6 +47,9 @@ def test_atomic_write_replaces_whole_or_leaves_the_old_file(tmp_path):
         atomic_write(f, fails)
     assert json.loads(f.read_text()) == {"v": 1}
     assert [p.name for p in f.parent.iterdir()] == ["a.json"]  # no temporary file left
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert f.stat().st_mode & 0o777 == 0o666 & ~umask  # as any new file, not owner-only
     atomic_write(tmp_path / "b.npz", lambda p: np.savez(p, x=np.arange(3)))
     with np.load(tmp_path / "b.npz") as z:  # np.savez kept the name (suffix .npz)
         np.testing.assert_array_equal(z["x"], np.arange(3))
@@ -158,7 +161,7 @@ def test_a_damaged_comparison_result_is_solved_again(tmp_path, caplog):
 
 
 # -- the DP checkpoint -----------------------------------------------------------------------
-@pytest.mark.parametrize("how", DAMAGE)
+@pytest.mark.parametrize("how", [*DAMAGE, "solver"])
 def test_a_damaged_checkpoint_starts_the_solve_over(how, tmp_path, monkeypatch, caplog):
     from dp_benchmark.checkpoint import BackwardCheckpoint, Checkpointing, SolveInterrupted
     from dp_benchmark.grid import DPGrid
@@ -189,6 +192,8 @@ def test_a_damaged_checkpoint_starts_the_solve_over(how, tmp_path, monkeypatch, 
             data = bytearray(f.read(64))
             f.seek(-4096, os.SEEK_END)
             f.write(bytes(b ^ 0xFF for b in data))
+    elif how == "solver":  # a checkpoint of another version of the solver
+        monkeypatch.setattr("dp_benchmark.source.source_digest", lambda: "another solver")
     else:
         _damage(folder / ("state.json" if how == "empty" else "cost_to_go.npy"), how)
     got = solve(model, grid, checkpoint=ck)
