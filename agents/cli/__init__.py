@@ -44,9 +44,14 @@ def reproduce(
 
     A rerun into the same folder resumes: the parts that are up to date are skipped."""
     from agents.reproduce import reproduce as run
+    from dp_benchmark.checkpoint import SolveInterrupted
 
-    with refusing():  # an unknown grid, a bad horizon or folder, an invalid configuration
-        run(out, grid=grid, retrain=retrain, horizon_s=horizon_s, overwrite=overwrite)
+    try:
+        with refusing():  # an unknown grid, a bad horizon or folder, an invalid configuration
+            run(out, grid=grid, retrain=retrain, horizon_s=horizon_s, overwrite=overwrite)
+    except SolveInterrupted as err:  # the parts done are kept, the DP solve checkpointed
+        typer.echo(f"{err}; run the same command again to resume", err=True)
+        raise typer.Exit(code=130) from None
 
 
 def main() -> None:

@@ -43,21 +43,35 @@ def solve_cmd(
     out: str = typer.Option("reports/dp", "--out", help="Output folder."),
     progress: bool = _PROGRESS,
     overwrite: bool = _OVERWRITE,
+    resume: bool = typer.Option(
+        True, "--resume/--no-resume", help="Resume an interrupted solve of the same problem."
+    ),
 ) -> None:
-    """Solve one optimal-control problem by DP and write its results."""
+    """Solve one optimal-control problem by DP and write its results.
+
+    The backward pass is checkpointed: interrupted (Ctrl-C, or killed), the same command
+    resumes it where it stopped, to the same result; --no-resume starts over."""
     from rich import print as rprint
 
     from agents.dp_runs import solve_mission, solve_problem_file
+    from dp_benchmark.checkpoint import SolveInterrupted
 
     if problem is None:
         _one_source(mission, cycle)
-    with refusing():  # InfeasibleProblemError among the errors
-        if problem is not None:
-            summ = solve_problem_file(problem, out, progress, overwrite=overwrite)
-        else:
-            summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
-                                 objective=objective, grid=grid, costs=costs,
-                                 progress=progress, overwrite=overwrite)  # fmt: skip
+    try:
+        with refusing():  # InfeasibleProblemError among the errors
+            if problem is not None:
+                summ = solve_problem_file(problem, out, progress, overwrite=overwrite,
+                                          resume=resume)  # fmt: skip
+            else:
+                summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
+                                     objective=objective, grid=grid, costs=costs,
+                                     progress=progress, overwrite=overwrite,
+                                     resume=resume)  # fmt: skip
+    except SolveInterrupted as err:
+        typer.echo(f"{err}; run the same command again to resume (--no-resume starts over)",
+                   err=True)  # fmt: skip
+        raise typer.Exit(130) from None
     rprint({k: summ[k] for k in summ if k not in ("machine", "grid")})
 
 
@@ -102,14 +116,19 @@ def compare_cmd(
     already solved with the same inputs (the same content of the cycle file, the same
     options). A folder holding another run's results is refused unless --overwrite."""
     from agents.dp_runs import compare
+    from dp_benchmark.checkpoint import SolveInterrupted
 
     if mission is None and cycle is None:
         mission = "munson"
     _one_source(mission, cycle)
-    with refusing():  # an invalid input; refused objectives are in the result
-        result = compare(out, mission=mission, cycle=cycle, aux_kw=aux_kw, grid=grid,
-                         costs=costs, progress=progress, log=typer.echo,
-                         overwrite=overwrite)  # fmt: skip
+    try:
+        with refusing():  # an invalid input; refused objectives are in the result
+            result = compare(out, mission=mission, cycle=cycle, aux_kw=aux_kw, grid=grid,
+                             costs=costs, progress=progress, log=typer.echo,
+                             overwrite=overwrite)  # fmt: skip
+    except SolveInterrupted as err:
+        typer.echo(f"{err}; run the same command again to resume", err=True)
+        raise typer.Exit(130) from None
     if result.table3 is None:
         raise fail("the DP found every objective infeasible: "
                    + "; ".join(f"{o}: {e}" for o, e in result.refused.items()))  # fmt: skip
