@@ -6,9 +6,9 @@ interpolated bilinearly on the grid (:mod:`dp_benchmark.kernels`), over the box 
 :func:`dp_benchmark.reachability.reachable_box` only. Past the solved box the cost-to-go
 carries linear penalties: rows that cannot reach the terminal window the terminal
 slope's extension of the nearest solved row, cells past a row's feasible T_gen range the
-T_gen penalty's. The cost-to-go of every stage is kept in float32 and the policy as
-uint16 control indices; the T side of the next stage is tabulated on another thread while
-the kernel runs. Alongside, every stage keeps the viable T_gen bound per SOC row for the
+T_gen penalty's. The cost-to-go of every stage is kept in float32 (float64 on request)
+and the policy as uint16 control indices, both on the host; the T side of the next stage
+is tabulated on another thread while the kernel runs. Alongside, every stage keeps the viable T_gen bound per SOC row for the
 forward pass (:func:`dp_benchmark.kernels.viable_temp_kernel`).
 """
 
@@ -49,7 +49,8 @@ __all__ = [
 ]
 
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
-KERNELS = ("numba", "fused", "numpy")  # the stage kernels backward_pass can run
+KERNELS = ("numba", "fused", "numpy", "torch")  # the stage kernels backward_pass can run
+DTYPES = ("float32", "float64")  # of the cost-to-go (float64: kernels "numpy" and "torch")
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
 # stage's tables are built on another thread meanwhile.
@@ -60,7 +61,7 @@ PARALLEL_MIN_EVALUATIONS = 30_000_000
 class BackwardPass:
     """What the backward pass hands to the forward pass and to the solution."""
 
-    cost_to_go: np.ndarray  # float32 [n_stages + 1, n_soc + 2, n_temp] (2 padding rows)
+    cost_to_go: np.ndarray  # float32/64 [n_stages + 1, n_soc + 2, n_temp] (2 padding rows)
     policy: np.ndarray | None  # uint16 [n_stages, n_soc, n_temp]
     t_viable_c: np.ndarray  # float64 [n_stages + 1, n_soc + 1], −inf padding row last
     evaluations: int
@@ -73,7 +74,9 @@ def terminal_slope(cost_bound: float, tol: float, factor: float = 10.0) -> float
     return factor * max(cost_bound, 1e-12) / tol
 
 
-def terminal_cost(soc: np.ndarray, model: StageModel, slope: float) -> np.ndarray:
+def terminal_cost(
+    soc: np.ndarray, model: StageModel, slope: float, dtype: str = "float32"
+) -> np.ndarray:
     """J_N: zero on the terminal window, rising linearly (``slope`` per unit SOC) outside it.
 
     A linear penalty rather than a big-M: bilinear interpolation reproduces it exactly
@@ -82,7 +85,7 @@ def terminal_cost(soc: np.ndarray, model: StageModel, slope: float) -> np.ndarra
     step moves SOC by less than one cell). The forward pass enforces the window exactly.
     """
     dist = np.maximum(model.soc_final_min - soc, 0.0) + np.maximum(soc - model.soc_final_max, 0.0)
-    return (slope * dist).astype(np.float32)
+    return (slope * dist).astype(dtype)
 
 
 def backward_pass(
@@ -97,6 +100,8 @@ def backward_pass(
     store_policy: bool = True,
     kernel: str = "numba",
     tie_rtol: float = 4e-7,
+    device: str = "cpu",
+    dtype: str = "float32",
 ) -> BackwardPass:
     """Solve J_k for every stage, from the last back to the first.
 
@@ -111,13 +116,19 @@ def backward_pass(
         store_policy: keep the uint16 policy of every stage.
         kernel: ``"numba"`` (fused parallel stencil kernel where every next temperature
             is within one cell, else ``"fused"``), ``"fused"`` (the fused parallel gather
-            kernel :func:`~dp_benchmark.kernels.stage_kernel` at every stage) or
-            ``"numpy"``.
+            kernel :func:`~dp_benchmark.kernels.stage_kernel` at every stage), ``"numpy"``
+            or ``"torch"`` (:class:`~dp_benchmark.torch_stage.TorchStage`).
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
+        device: where the ``"torch"`` kernel runs (``"cpu"``, ``"cuda"``); the other
+            kernels run on the CPU.
+        dtype: of the cost-to-go and the stage arithmetic, ``"float32"`` or ``"float64"``
+            (kernels ``"numpy"`` and ``"torch"``; the tables, tabulated in float32, are
+            widened first).
 
     Raises:
-        ValueError: for a kernel not in :data:`KERNELS`.
+        ValueError: for a kernel not in :data:`KERNELS`, a dtype not in :data:`DTYPES`, a
+            dtype or a device the kernel does not run in.
         InfeasibleProblemError: at the first stage (from the end) whose whole box is
             infeasible.
     """
@@ -125,18 +136,18 @@ def backward_pass(
         raise ValueError(f"unknown kernel {kernel!r}; expected one of {', '.join(KERNELS)}")
     n, dt = model.n_stages, model.dt_s
     n_s, n_t, _ = axes.shape
-    cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, np.float32)
+    per_stage = int(np.maximum(st.u_hi - st.u_lo, 0).sum()) * n_t
+    threads = 1 if per_stage < PARALLEL_MIN_EVALUATIONS else numba.get_num_threads()
+    stage_fn = _stage_function(kernel, device, dtype, threads)
+    cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, dtype)
     policy = np.zeros((n, n_s, n_t), np.uint16) if store_policy else None
     scratch_pol = None if store_policy else np.zeros((n_s, n_t), np.uint16)
-    cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope)[:, None]
-    stage_fn = stage_numpy if kernel == "numpy" else stage_kernel
+    cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope, dtype)[:, None]
     n_tp = padded_width(n_t)
     jp = np.zeros((n_s + 2, n_tp), np.float32)  # padded copy of J_{k+1} for the stencil kernel
     evaluations = 0
     t0 = time.perf_counter()
     t_side_s = 0.0
-    per_stage = int(np.maximum(st.u_hi - st.u_lo, 0).sum()) * n_t
-    threads = 1 if per_stage < PARALLEL_MIN_EVALUATIONS else numba.get_num_threads()
 
     def tables(k: int) -> tuple[TempTables, np.ndarray | None, float]:
         ts = time.perf_counter()
@@ -196,6 +207,37 @@ def backward_pass(
             bar.update(task, advance=1, rate=f"{done / max(el, 1e-9):.1f}")
     backward_s = time.perf_counter() - t0
     return BackwardPass(cost_to_go, policy, t_viable, evaluations, backward_s, t_side_s)
+
+
+def _stage_function(kernel: str, device: str, dtype: str, threads: int):
+    """The stage function of ``kernel`` (called like :func:`~dp_benchmark.kernels.stage_numpy`)
+    in ``dtype`` on ``device`` (torch on the CPU: on ``threads`` threads, as numba); the
+    stencil kernel is called by the loop itself."""
+    if dtype not in DTYPES:
+        raise ValueError(f"unknown dtype {dtype!r}; expected one of {', '.join(DTYPES)}")
+    if kernel == "torch":
+        from dp_benchmark.torch_stage import TorchStage
+
+        return TorchStage(device, dtype, threads=threads)
+    if device != "cpu":
+        raise ValueError(f"kernel {kernel!r} runs on the CPU only, not on {device!r}")
+    if kernel == "numpy":
+        return stage_numpy if dtype == "float32" else _widened(stage_numpy, dtype)
+    if dtype != "float32":
+        raise ValueError(
+            f"kernel {kernel!r} runs in float32 only; float64 needs 'torch' or 'numpy'"
+        )
+    return stage_kernel
+
+
+def _widened(fn, dtype: str):
+    """``fn`` with the tables' weights and costs widened to ``dtype`` first."""
+
+    def stage(j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost, *rest):
+        return fn(j_next, s_idx, s_w.astype(dtype), u_lo, u_hi, t_idx, t_w.astype(dtype),
+                  t_cost.astype(dtype), *rest)  # fmt: skip
+
+    return stage
 
 
 def _progress(enabled: bool, total: int):
@@ -260,7 +302,7 @@ def _extend_temp(j, temp, i0, i1, slope) -> None:
     hi = np.minimum(j_last + slope * (temp[None, :] - t_last), BIG)
     lo = np.minimum(j_first + slope * (t_first - temp[None, :]), BIG)
     sub = np.where(temp[None, :] > t_last, hi, np.where(temp[None, :] < t_first, lo, sub))
-    blk[r] = sub.astype(np.float32)
+    blk[r] = sub.astype(blk.dtype)
 
 
 def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:

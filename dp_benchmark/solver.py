@@ -7,7 +7,15 @@ of the stage model tabulated on the grid by :mod:`dp_benchmark.tables`. Reachabi
 pruning (:mod:`dp_benchmark.reachability`) restricts every stage to the box of grid states
 that are both reachable from (SOC_0, T_0) (forward bounds) and able to reach the terminal
 window (backward bounds on SOC). The cost-to-go of every stage is kept in float32 and the
-policy as uint16 control indices.
+policy as uint16 control indices, on the host.
+
+The stage kernel is chosen by ``kernel=``: ``"numba"`` (the default: the fused parallel
+kernels, compiled by numba), ``"fused"``, ``"numpy"`` (the plain reference) or ``"torch"``
+(:mod:`dp_benchmark.torch_stage`: the same stage in torch, with ``device="cpu"`` or
+``"cuda"``); ``dtype="float64"`` keeps the cost-to-go and does the stage arithmetic in
+float64 (kernels ``"torch"`` and ``"numpy"``). Every kernel solves the same problem over the
+same tables with the same tie rule: in float32 they agree to rounding, and the forward pass
+(numpy, the same for every kernel) reads the cost-to-go from the same host array.
 
 Forward pass (:mod:`dp_benchmark.forward`): from the continuous initial state, at every
 stage every control is evaluated at the actual state and the one minimizing
@@ -81,7 +89,7 @@ class DPSolution:
     """Everything a solve produces; the trajectory is the forward pass at continuous state."""
 
     axes: GridAxes
-    cost_to_go: np.ndarray  # float32 [n_stages + 1, n_soc + 2, n_temp] (2 padding rows)
+    cost_to_go: np.ndarray  # float32 (float64) [n_stages + 1, n_soc + 2, n_temp], 2 padding rows
     policy: np.ndarray | None  # uint16 [n_stages, n_soc, n_temp]
     # int64 [n_stages + 1, 6]: solved SOC rows [lo, hi), T_gen columns [lo, hi), SOC rows
     # reachable from SOC_0 [lo, hi) (see :func:`dp_benchmark.reachability.reachable_box`)
@@ -103,6 +111,8 @@ class DPSolution:
     # padding row last); see :func:`dp_benchmark.kernels.viable_temp_kernel`
     t_viable_c: np.ndarray | None = None
     backtracks: int = 0  # stages the forward pass undid after meeting a dead end
+    device: str = "cpu"  # where the stage kernel ran
+    dtype: str = "float32"  # of the cost-to-go and the stage arithmetic
 
     @property
     def solve_time_s(self) -> float:
@@ -121,6 +131,8 @@ def solve(
     store_policy: bool = True,
     kernel: str = "numba",
     tie_rtol: float = 4e-7,
+    device: str = "cpu",
+    dtype: str = "float32",
 ) -> DPSolution:
     """Solve the DP problem of ``model`` on ``grid``.
 
@@ -133,9 +145,13 @@ def solve(
             pass, which re-minimizes; ``False`` saves 2 bytes per state and stage).
         kernel: ``"numba"`` (fused parallel kernel, the stencil form where it applies),
             ``"fused"`` (the fused parallel gather kernel at every stage) or ``"numpy"``
-            (plain vectorized); see :func:`dp_benchmark.backward.backward_pass`.
+            (plain vectorized) or ``"torch"`` (the same stage in torch, on ``device``); see
+            :func:`dp_benchmark.backward.backward_pass`.
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
+        device: where the ``"torch"`` kernel runs: ``"cpu"`` or ``"cuda"`` (``"cuda:N"``).
+        dtype: ``"float32"`` or ``"float64"`` (kernels ``"torch"`` and ``"numpy"``): the
+            type of the cost-to-go and of the stage arithmetic.
     """
     t_setup = time.perf_counter()
     axes = grid if isinstance(grid, GridAxes) else make_axes(grid, model)
@@ -158,6 +174,7 @@ def solve(
     bw = backward_pass(
         model, axes, st, box, slope, slope_t,
         progress=progress, store_policy=store_policy, kernel=kernel, tie_rtol=tie_rtol,
+        device=device, dtype=dtype,
     )  # fmt: skip
     cost_to_go, policy, t_viable = bw.cost_to_go, bw.policy, bw.t_viable_c
 
@@ -177,5 +194,7 @@ def solve(
         kernel=kernel,
         timings={"setup_s": setup_s, "temp_side_s": bw.temp_side_s},
         t_viable_c=t_viable,
+        device=device,
+        dtype=dtype,
         **fwd,
     )
