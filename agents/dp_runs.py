@@ -29,6 +29,7 @@ __all__ = [
     "inputs_key",
     "solve_mission",
     "solve_problem_file",
+    "solver_options",
 ]
 
 
@@ -71,10 +72,12 @@ def build_problem(
 def solve_mission(
     out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
     aux_kw: float | None = None, objective: str = "fuel", grid: str = "quick",
-    costs: str = "poly", progress: bool = True,
+    costs: str = "poly", progress: bool = True, backend: str = "numba", device: str = "cpu",
+    dtype: str = "float32",
 ) -> dict[str, Any]:  # fmt: skip
     """Solve one problem (see :func:`build_problem`) on ``grid`` and write its
     ``trajectory.csv``, ``summary.json`` and figures into ``out``; returns the summary.
+    ``backend``, ``device``, ``dtype``: the stage kernel (:func:`solver_options`).
 
     Raises:
         InfeasibleProblemError: the DP finds no feasible control sequence on the grid.
@@ -86,7 +89,8 @@ def solve_mission(
 
     p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
                       costs=costs)  # fmt: skip
-    sol = solve(p.model, load_grid(grid), progress=progress)
+    sol = solve(p.model, load_grid(grid), progress=progress,
+                **solver_options(backend, device, dtype))  # fmt: skip
     traj = simulate(p.pt, p.demand, sol)
     summ = summary(traj, sol, mission=p.name, objective=objective,
                    aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
@@ -94,7 +98,10 @@ def solve_mission(
     return summ
 
 
-def solve_problem_file(problem: str | Path, out: str | Path, progress: bool = True) -> dict:
+def solve_problem_file(
+    problem: str | Path, out: str | Path, progress: bool = True, *, backend: str = "numba",
+    device: str = "cpu", dtype: str = "float32",
+) -> dict:  # fmt: skip
     """Solve an exported problem file; write ``p_batt_w.csv`` and ``summary.json`` (the
     optimal cost next to the one stored in the file) into ``out``; returns the summary."""
     import numpy as np
@@ -105,7 +112,8 @@ def solve_problem_file(problem: str | Path, out: str | Path, progress: bool = Tr
 
     data = read_problem(problem)
     model = TableStageModel(data)
-    sol = solve(model, axes_from_arrays(data), progress=progress)
+    sol = solve(model, axes_from_arrays(data), progress=progress,
+                **solver_options(backend, device, dtype))  # fmt: skip
     stored = float(np.ravel(data["optimal_cost"])[0]) if "optimal_cost" in data else None
     summ = {
         "problem": str(problem),
@@ -122,6 +130,18 @@ def solve_problem_file(problem: str | Path, out: str | Path, progress: bool = Tr
     np.savetxt(out / "p_batt_w.csv", sol.p_batt_w, delimiter=",")
     (out / "summary.json").write_text(json.dumps(summ, indent=2))
     return summ
+
+
+def solver_options(backend: str, device: str, dtype: str) -> dict[str, str]:
+    """The solver's stage-kernel options for ``--backend numba|torch``, ``--device`` and
+    ``--dtype`` (see :func:`dp_benchmark.solver.solve`).
+
+    Raises:
+        ValueError: an unknown backend.
+    """
+    if backend not in ("numba", "torch"):
+        raise ValueError(f"unknown backend {backend!r}; expected numba or torch")
+    return {"kernel": backend, "device": device, "dtype": dtype}
 
 
 def export_problem(

@@ -261,3 +261,39 @@ def test_importing_the_solver_does_not_import_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_cli_solves_with_the_torch_backend(tmp_path):
+    import json
+
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from agents.cli import app
+
+    t = np.arange(41.0)
+    cycle = tmp_path / "short.csv"
+    pd.DataFrame({"time_s": t, "speed_mps": np.minimum(0.4 * t, 8.0), "grade": 0.01}).to_csv(
+        cycle, index=False
+    )
+    run = CliRunner().invoke
+    res = run(app, ["dp", "export", "--cycle", str(cycle), "--out", str(tmp_path / "p.npz"),
+                    "--no-progress"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    written = {}
+    for dtype in ("float32", "float64"):
+        out = tmp_path / dtype
+        res = run(app, ["dp", "solve", "--problem", str(tmp_path / "p.npz"), "--out", str(out),
+                        "--backend", "torch", "--device", "cpu", "--dtype", dtype,
+                        "--no-progress"])  # fmt: skip
+        assert res.exit_code == 0, res.output
+        written[dtype] = json.loads((out / "summary.json").read_text())
+    stored = written["float32"]["stored_optimal_cost"]  # the numba solve of the export
+    assert written["float32"]["optimal_cost"] == pytest.approx(stored, rel=1e-9)
+    assert written["float64"]["optimal_cost"] == pytest.approx(stored, rel=1e-5)
+    res = run(app, ["dp", "solve", "--problem", str(tmp_path / "p.npz"), "--out",
+                    str(tmp_path / "x"), "--backend", "jax", "--no-progress"])  # fmt: skip
+    assert res.exit_code == 2 and "unknown backend 'jax'" in res.output
+    res = run(app, ["dp", "solve", "--problem", str(tmp_path / "p.npz"), "--out",
+                    str(tmp_path / "y"), "--dtype", "float64", "--no-progress"])  # fmt: skip
+    assert res.exit_code == 2 and "float32 only" in res.output

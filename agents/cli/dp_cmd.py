@@ -17,6 +17,9 @@ _OBJ = typer.Option("fuel", "--objective", help="fuel | exergy_destruction | hea
 _GRID = typer.Option("quick", "--grid", help="quick | paper | a grid YAML file.")
 _COSTS = typer.Option("poly", "--costs", help="poly (polynomial fits) | table (raw tables).")
 _PROGRESS = typer.Option(True, "--progress/--no-progress", help="Show a progress bar.")
+_BACKEND = typer.Option("numba", "--backend", help="Stage kernel: numba | torch.")
+_DEVICE = typer.Option("cpu", "--device", help="Where the torch backend runs: cpu | cuda.")
+_DTYPE = typer.Option("float32", "--dtype", help="float32 | float64 (float64: torch backend).")
 
 
 def _one_source(mission: str | None, cycle: str | None) -> None:
@@ -40,6 +43,9 @@ def solve_cmd(
     problem: str = typer.Option(None, "--problem", help="Solve an exported problem file."),
     out: str = typer.Option("reports/dp", "--out", help="Output folder."),
     progress: bool = _PROGRESS,
+    backend: str = _BACKEND,
+    device: str = _DEVICE,
+    dtype: str = _DTYPE,
 ) -> None:
     """Solve one optimal-control problem by DP and write its results."""
     from rich import print as rprint
@@ -50,11 +56,13 @@ def solve_cmd(
         _one_source(mission, cycle)
     try:
         if problem is not None:
-            summ = solve_problem_file(problem, out, progress)
+            summ = solve_problem_file(problem, out, progress, backend=backend, device=device,
+                                      dtype=dtype)  # fmt: skip
         else:
             summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
                                  objective=objective, grid=grid, costs=costs,
-                                 progress=progress)  # fmt: skip
+                                 progress=progress, backend=backend, device=device,
+                                 dtype=dtype)  # fmt: skip
     except ValueError as err:  # InfeasibleProblemError among them
         raise _fail(err) from None
     rprint({k: summ[k] for k in summ if k not in ("machine", "grid")})
