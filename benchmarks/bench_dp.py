@@ -3,8 +3,10 @@
 1. One paper-grid stage on a band of SOC rows spread over the whole axis (evenly spaced
    blocks, the same rows for every kernel): the stencil kernel against the plain fused
    numba kernel ``stage_kernel`` on one thread and on all threads, and against
-   ``stage_numpy`` (single-threaded) on one thread; then the stencil kernel on the whole
-   stage, all threads, as a figure.
+   ``stage_numpy`` (single-threaded) on one thread; the torch stage on the CPU
+   (:class:`dp_benchmark.torch_stage.TorchStage`, plain ops and through ``torch.compile``,
+   its compile time apart) beside them on the same threads; then the stencil kernel on the
+   whole stage, all threads, as a figure.
 2. Whole solves of the quick grid on munson-slope: the current kernel (``"numba"``) against
    the same solve on the fused kernel (``"fused"``), with the relative difference of the
    forward cost (the optimum must not move); with ``--paper``, one solve of the paper grid
@@ -19,6 +21,7 @@ Run: ``python -m benchmarks.bench_dp [--paper] [--mission NAME] [--objective NAM
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 
@@ -85,13 +88,18 @@ def bench_stage(model) -> dict:
     lo, hi = np.ascontiguousarray(u_lo[rows]), np.ascontiguousarray(u_hi[rows])
     tol = np.float32(0.0)
     outs: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}
+    res: dict = {"grid": axes.shape, "rows": nr, "n_soc": n_s}
 
-    def runner(name: str):
+    def runner(name: str, n_threads: int):
         out = np.empty((nr, n_t), np.float32)
         pol = np.zeros((nr, n_t), np.uint16)
+        torch_fn = _torch_stage(name, n_threads)
 
         def run():
-            if name == "stencil":
+            if torch_fn is not None:
+                ev = torch_fn(j, s_idx, s_w, lo, hi, tt.t_idx, tt.t_w, tt.t_cost, 0, nr, 0, n_t,
+                              tol, out, pol)  # fmt: skip
+            elif name == "stencil":
                 ev = K.stage_kernel_stencil(j, s_idx, s_w, lo, hi, coef, 0, nr, 0, n_t, tol,
                                             ROW_BLOCK, out, pol, jp)  # fmt: skip
             else:
@@ -102,13 +110,16 @@ def bench_stage(model) -> dict:
 
         return run
 
-    res: dict = {"grid": axes.shape, "rows": nr, "n_soc": n_s}
     res["threads"] = sorted({1, max_threads()})
     for n_threads in res["threads"]:
         with threads(n_threads):
-            for name in ("stencil", "fused", "numpy") if n_threads == 1 else ("stencil", "fused"):
-                run = runner(name)
+            names = ("stencil", "fused") + (("numpy",) if n_threads == 1 else ()) + TORCH
+            for name in names:
+                run = runner(name, n_threads)
+                t0 = time.perf_counter()
                 run()  # compile or load the compiled kernel
+                if name == "torch-compiled":
+                    res["compile_s", n_threads] = time.perf_counter() - t0
                 res[name, n_threads] = best_of(run, REPEAT)
     ev = {name: o[2] for name, o in outs.items()}
     if len(set(ev.values())) != 1:
@@ -144,20 +155,41 @@ def bench_stage(model) -> dict:
     return res
 
 
+TORCH = ("torch", "torch-compiled")  # the torch stage on the CPU: plain ops, compiled
+
+
+def _torch_stage(name: str, n_threads: int):
+    """The torch stage of ``name`` on the CPU on ``n_threads`` threads (None: not torch)."""
+    if name not in TORCH:
+        return None
+    from dp_benchmark.torch_stage import TorchStage
+
+    return TorchStage("cpu", "float32", compile=name == "torch-compiled", threads=n_threads)
+
+
 def print_stage(s: dict) -> None:
     ev = s["evaluations"]
     band, whole = s["controls_per_row"]
     print(f"paper-grid stage {s['grid']}, band of {s['rows']} of {s['n_soc']} SOC rows "
           f"({BAND_BLOCKS} evenly spaced blocks; {band:.0f} feasible controls per row, whole "
           f"grid {whole:.0f}), {ev:.3g} evaluations per kernel, best of {REPEAT}:")  # fmt: skip
-    for key in (k for k in s if isinstance(k, tuple)):
+    for key in (k for k in s if isinstance(k, tuple) and isinstance(k[0], str)):
         name, n = key
-        print(f"  {name:>8} {n} thread(s): {s[key] * 1e3:8.1f} ms  {rate(ev, s[key]):9.3g} eval/s")
+        if name == "compile_s":
+            continue
+        print(f"  {name:>14} {n} thread(s): {s[key] * 1e3:8.1f} ms  {rate(ev, s[key]):9.3g} eval/s")
     for n in s["threads"]:
         print(f"  speed-up stencil over fused, {n} thread(s): "
               f"{s['fused', n] / s['stencil', n]:.2f}x")  # fmt: skip
     print(f"  speed-up over numpy, 1 thread: stencil {s['numpy', 1] / s['stencil', 1]:.1f}x, "
           f"fused {s['numpy', 1] / s['fused', 1]:.1f}x")  # fmt: skip
+    for n in s["threads"]:
+        for name in TORCH:
+            print(f"  {name} against numba, {n} thread(s): stencil "
+                  f"{s['stencil', n] / s[name, n]:.2f}x, fused {s['fused', n] / s[name, n]:.2f}x "
+                  f"the speed")  # fmt: skip
+        print(f"  torch.compile: {s['compile_s', n]:.1f} s to compile and run once, "
+              f"{s['torch', n] / s['torch-compiled', n]:.2f}x the plain ops' speed after")  # fmt: skip
     diffs = ", ".join(f"{k} {v:.1e} (policy differs at {s['policy_diff'][k]:.1%} of states)"
                       for k, v in s["max_rel_diff"].items())  # fmt: skip
     print(f"  largest relative difference of J_k against the fused kernel: {diffs}")

@@ -43,7 +43,7 @@ __all__ = ["DTYPES", "TorchStage", "scan_block"]
 DTYPES = ("float32", "float64")
 # A block of controls × rows × columns: controls per block and evaluations per block (each
 # of the block's few temporaries holds that many values), on the CPU and on a GPU.
-CPU_BLOCK = (16, 1 << 18)
+CPU_BLOCK = (16, 1 << 20)
 GPU_BLOCK = (64, 1 << 24)
 
 
@@ -118,37 +118,41 @@ class TorchStage:
         self.compiled = gpu if compile is None else bool(compile)
         self.threads = threads
         self.fn: Any = torch.compile(scan_block, dynamic=False) if self.compiled else scan_block
-        self._soc: tuple[Any, ...] | None = None  # (s_idx, s_w, device tensors, block)
+        self._soc: tuple[Any, ...] | None = None  # (key, device tensors, block shape)
 
     def __repr__(self) -> str:
         return (f"TorchStage(device={str(self.device)!r}, dtype={self.dtype_name!r}, "
                 f"compile={self.compiled})")  # fmt: skip
 
-    def _soc_side(self, s_idx: np.ndarray, s_w: np.ndarray, n_t: int) -> tuple[Any, ...]:
+    def _soc_side(self, s_idx: np.ndarray, s_w: np.ndarray, j_shape) -> tuple[Any, ...]:
         """The SOC side on the device, [controls, rows], padded by a block of inactive
         rows and controls (index of the big-M padding row, weight 0), with the block's
         shape; copied once per table."""
-        if self._soc is not None and self._soc[0] is s_idx and self._soc[1] is s_w:
-            return self._soc
+        key = (s_idx, s_w, tuple(j_shape))
+        if self._soc is not None:
+            had = self._soc[0]
+            if had[0] is s_idx and had[1] is s_w and had[2] == key[2]:
+                return self._soc[1:]
         torch = self.torch
         n_s, n_u = s_idx.shape
+        n_t = j_shape[1]
         controls = min(n_u, self.block[0])
         rows = min(n_s, max(1, self.block[1] // (controls * n_t)))
-        idx = np.full((n_u + controls, n_s + rows), n_s, np.int32)
+        # the first of the cost-to-go's two big-M padding rows
+        idx = np.full((n_u + controls, n_s + rows), j_shape[0] - 2, np.int32)
         idx[:n_u, :n_s] = s_idx.T
         wgt = np.zeros((n_u + controls, n_s + rows), self.np_dtype)
         wgt[:n_u, :n_s] = s_w.T
         dev = self.device
         self._soc = (
-            s_idx,
-            s_w,
+            key,
             torch.from_numpy(idx).to(dev),
             torch.from_numpy(wgt).to(dev),
             rows,
             controls,
             torch.arange(n_u + controls, dtype=torch.int32, device=dev),
         )
-        return self._soc
+        return self._soc[1:]
 
     def __call__(
         self, j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost, i0, i1, j0, j1, tie_tol,
@@ -187,7 +191,7 @@ class TorchStage:
         torch = self.torch
         dev, dt = self.device, self.dtype
         n_s, n_t = s_idx.shape[0], j_next.shape[1]
-        _, _, sidx, sw, rows, controls, u_all = self._soc_side(s_idx, s_w, n_t)
+        sidx, sw, rows, controls, u_all = self._soc_side(s_idx, s_w, j_next.shape)
         # compiled: every block has the same shape (the whole T axis, whole blocks of rows
         # and controls, the padding inactive); eager: the box's columns only
         c0, c1 = (0, n_t) if self.compiled else (j0, j1)
