@@ -37,6 +37,7 @@ from dp_benchmark.kernels import (
 )
 from dp_benchmark.problem import StageModel
 from dp_benchmark.tables import SocTables, TempTables, temp_tables
+from dp_benchmark.torch_stage import DTYPES, TorchStage
 
 __all__ = [
     "KERNELS",
@@ -50,7 +51,6 @@ __all__ = [
 
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
 KERNELS = ("numba", "fused", "numpy", "torch")  # the stage kernels backward_pass can run
-DTYPES = ("float32", "float64")  # of the cost-to-go (float64: kernels "numpy" and "torch")
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
 # stage's tables are built on another thread meanwhile.
@@ -138,7 +138,7 @@ def backward_pass(
     n_s, n_t, _ = axes.shape
     per_stage = int(np.maximum(st.u_hi - st.u_lo, 0).sum()) * n_t
     threads = 1 if per_stage < PARALLEL_MIN_EVALUATIONS else numba.get_num_threads()
-    stage_fn = _stage_function(kernel, device, dtype, threads)
+    stage_fn = _stage_function(kernel, device, dtype, threads, per_stage * n)
     cost_to_go = np.full((n + 1, n_s + 2, n_t), BIG, dtype)
     policy = np.zeros((n, n_s, n_t), np.uint16) if store_policy else None
     scratch_pol = None if store_policy else np.zeros((n_s, n_t), np.uint16)
@@ -209,16 +209,14 @@ def backward_pass(
     return BackwardPass(cost_to_go, policy, t_viable, evaluations, backward_s, t_side_s)
 
 
-def _stage_function(kernel: str, device: str, dtype: str, threads: int):
+def _stage_function(kernel: str, device: str, dtype: str, threads: int, evaluations: int):
     """The stage function of ``kernel`` (called like :func:`~dp_benchmark.kernels.stage_numpy`)
-    in ``dtype`` on ``device`` (torch on the CPU: on ``threads`` threads, as numba); the
-    stencil kernel is called by the loop itself."""
+    in ``dtype`` on ``device`` (torch on the CPU: on ``threads`` threads, as numba, compiled
+    for a solve of ``evaluations`` or more); the stencil kernel is called by the loop."""
     if dtype not in DTYPES:
         raise ValueError(f"unknown dtype {dtype!r}; expected one of {', '.join(DTYPES)}")
     if kernel == "torch":
-        from dp_benchmark.torch_stage import TorchStage
-
-        return TorchStage(device, dtype, threads=threads)
+        return TorchStage(device, dtype, threads=threads, evaluations=evaluations)
     if device != "cpu":
         raise ValueError(f"kernel {kernel!r} runs on the CPU only, not on {device!r}")
     if kernel == "numpy":

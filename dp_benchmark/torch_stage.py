@@ -11,9 +11,9 @@ for operation, so that the results agree to the bit where the compiler does not 
 products and sums; in float64 the tables (float32 as tabulated) are widened first and every
 operation is done in float64.
 
-Work is cut into blocks of SOC rows × controls (``block_elements`` evaluations per block,
-so memory stays bounded whatever the grid): for each block the next-state values
-c_k·dt + J_{k+1}(SOC', T') are formed at once ([rows, controls, columns]), then the tie
+Work is cut into blocks of controls × SOC rows (a set number of evaluations per block, so
+that memory stays bounded whatever the grid): for each block the values
+c_k·dt + J_{k+1}(SOC', T') are formed at once ([controls, rows, columns]), then the tie
 rule runs over the block's controls in order. The SOC side is copied to the device once
 and kept there; per stage the device receives J_{k+1} and the T side and sends back the
 solved rows. The cost-to-go and the policy of every stage stay on the host (in the
@@ -23,28 +23,35 @@ forward pass read them.
 ``compile=True`` hands the block function to ``torch.compile`` (inductor: C++ on the CPU,
 Triton on a GPU), which fuses the interpolation and the scan over the block's controls
 into one loop per block; the blocks then keep one shape (the whole T axis, padded rows and
-controls inactive) so that it compiles once per grid. By default it is used on a GPU and
-not on the CPU, where it takes some 15 s to compile and its speed-up over the plain ops
-pays only on long solves (``benchmarks/bench_dp.py`` measures both).
+controls inactive) so that it compiles once per grid. By default it is used on a GPU, and
+on the CPU for solves of at least :data:`CPU_COMPILE_MIN_EVALUATIONS` evaluations: there
+it takes some 10 s to compile (less from inductor's disk cache) and then runs about 3 times
+as fast as the plain ops on one thread, far more on several (``benchmarks/bench_dp.py``
+measures both). Where compiling fails (no C compiler, say) the stage warns and runs the
+plain ops.
 
 torch is imported when a :class:`TorchStage` is made, not when this module is.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 
 from dp_benchmark.kernels import BIG, INFEASIBLE
 
-__all__ = ["DTYPES", "TorchStage", "scan_block"]
+__all__ = ["CPU_COMPILE_MIN_EVALUATIONS", "DTYPES", "TorchStage", "scan_block"]
 
 DTYPES = ("float32", "float64")
 # A block of controls × rows × columns: controls per block and evaluations per block (each
 # of the block's few temporaries holds that many values), on the CPU and on a GPU.
 CPU_BLOCK = (16, 1 << 20)
 GPU_BLOCK = (64, 1 << 24)
+# The solve size (evaluations) from which the CPU stage compiles by default: the compile
+# time (about 10 s) is then won back several times over.
+CPU_COMPILE_MIN_EVALUATIONS = 2_000_000_000
 
 
 def scan_block(j, a, w, q, wt, tc, lo, hi, u0, offsets, tol, best, arg):
@@ -89,8 +96,11 @@ class TorchStage:
             (``j_next`` and ``j_out`` must be of it).
         block: controls per block and evaluations per block (default :data:`CPU_BLOCK`
             or :data:`GPU_BLOCK`); the evaluations bound the memory a stage uses.
-        compile: run the block function through ``torch.compile`` (default: on a GPU).
+        compile: run the block function through ``torch.compile`` (None: on a GPU, and on
+            the CPU when ``evaluations`` reaches :data:`CPU_COMPILE_MIN_EVALUATIONS`).
         threads: torch's intra-op threads on the CPU while a stage runs (None: as set).
+        evaluations: the whole solve's evaluations, if known (for the default of
+            ``compile``).
     """
 
     def __init__(
@@ -101,6 +111,7 @@ class TorchStage:
         block: tuple[int, int] | None = None,
         compile: bool | None = None,
         threads: int | None = None,
+        evaluations: int | None = None,
     ) -> None:
         if dtype not in DTYPES:
             raise ValueError(f"unknown dtype {dtype!r}; expected one of {', '.join(DTYPES)}")
@@ -115,9 +126,12 @@ class TorchStage:
         self.np_dtype = np.dtype(dtype)
         gpu = self.device.type != "cpu"
         self.block = tuple(int(b) for b in (block or (GPU_BLOCK if gpu else CPU_BLOCK)))
-        self.compiled = gpu if compile is None else bool(compile)
+        if compile is None:
+            compile = gpu or (evaluations or 0) >= CPU_COMPILE_MIN_EVALUATIONS
+        self.compiled = bool(compile)
         self.threads = threads
         self.fn: Any = torch.compile(scan_block, dynamic=False) if self.compiled else scan_block
+        self._tried = not self.compiled  # whether a compiled block has run yet
         self._soc: tuple[Any, ...] | None = None  # (key, device tensors, block shape)
 
     def __repr__(self) -> str:
@@ -173,10 +187,22 @@ class TorchStage:
         before = torch.get_num_threads()
         if self.threads is not None and self.device.type == "cpu":
             torch.set_num_threads(self.threads)
+        args = (j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost, i0, i1, j0, j1, tie_tol)
         try:
             with torch.inference_mode():
-                best, arg = self._stage(j_next, s_idx, s_w, u_lo, u_hi, t_idx, t_w, t_cost,
-                                        i0, i1, j0, j1, tie_tol)  # fmt: skip
+                try:
+                    best, arg = self._stage(*args)
+                except Exception as err:  # a failed compile: the plain ops from here on
+                    if self._tried:
+                        raise
+                    warnings.warn(
+                        f"torch.compile failed ({type(err).__name__}: {err}); the torch "
+                        "stage runs its plain ops instead",
+                        stacklevel=2,
+                    )
+                    self.compiled, self.fn = False, scan_block
+                    best, arg = self._stage(*args)
+                self._tried = True
         finally:
             torch.set_num_threads(before)
         infeasible = best >= INFEASIBLE

@@ -101,6 +101,25 @@ def test_float64_stage_equals_the_widened_numpy_stage(seed):
     assert np.mean(f32[1][:n_s][feasible] == ref[1][:n_s][feasible]) > 0.99
 
 
+def test_a_failed_compile_falls_back_to_the_plain_ops():
+    st, tt, j, u_lo, u_hi = _stage_inputs(0)
+    n_s, n_t = j.shape[0] - 2, j.shape[1]
+    box = (0, n_s, 0, n_t)
+    ref = _run(stage_kernel, st, tt, j, u_lo, u_hi, box, 1e-3)
+    stage = TorchStage(compile=True)  # torch.compile compiles at the first call only
+
+    def broken(*args):
+        raise RuntimeError("no C compiler")
+
+    stage.fn = broken
+    with pytest.warns(UserWarning, match="no C compiler"):
+        got = _run(stage, st, tt, j, u_lo, u_hi, box, 1e-3)
+    assert not stage.compiled
+    assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    # the CPU stage compiles by default only for solves large enough to win it back
+    assert not TorchStage().compiled and TorchStage(evaluations=10**11).compiled
+
+
 def test_stage_refuses_a_cost_to_go_of_another_dtype():
     st, tt, j, u_lo, u_hi = _stage_inputs(0)
     with pytest.raises(ValueError, match="float64"):
