@@ -21,12 +21,19 @@ Run: ``python -m benchmarks.gpu_check [--grid paper] [--stages N] [--reference n
 ``--stages N`` solves the first N stages only (a cheaper check), ``--out FILE`` names the
 JSON (default ``gpu_check.json`` in ``$OUT`` when set, else in the working directory).
 
-Set-up where the GPU machine's Python lacks some of the project's dependencies (the
-configuration needs pydantic, the package gymnasium; the genset maps are built with
-cantera unless cached): ``python -m benchmarks.gpu_check --prepare DIR`` here writes the
-maps of the default configuration into DIR; there, run with ``EXMS_CACHE_DIR=DIR`` and
-with pydantic, pydantic-core, annotated-types, typing-inspection, gymnasium and
-farama-notifications installed from wheels, then ``PYTHONPATH=.``.
+Set-up where the GPU machine's Python has torch, numba, numpy, scipy, pandas and yaml but
+not the rest of the project's dependencies (the configuration needs pydantic, the package
+imports gymnasium, the genset maps are built with cantera unless cached):
+
+1. on a machine with the project installed, ``python -m benchmarks.gpu_check --prepare DIR``
+   writes the maps of the default configuration into DIR (a folder git ignores), and
+   ``pip download --no-deps`` fetches wheels of pydantic, pydantic-core, annotated-types,
+   typing-inspection, gymnasium and farama-notifications for the GPU machine's Python;
+2. on the GPU machine, with those wheels installed (``pip install --no-deps --target``)
+   and on ``PYTHONPATH`` beside the repository root:
+   ``EXMS_CACHE_DIR=DIR python -m benchmarks.gpu_check --reference numba``
+   (the stage check, the torch solve and the numba solve of the paper grid: a few minutes
+   on 16 host cores; ``--stages 300`` for a shorter one).
 """
 
 from __future__ import annotations
