@@ -9,7 +9,7 @@
    whole stage, all threads, as a figure.
 2. Whole solves of the quick grid on munson-slope: the current kernel (``"numba"``) against
    the same solve on the fused kernel (``"fused"``), with the relative difference of the
-   forward cost (the optimum must not move); with ``--paper``, one solve of the paper grid
+   forward cost (the optimum must not move), and once on the torch stage (CPU); with ``--paper``, one solve of the paper grid
    (minutes, one run, no ratio).
 
 Every time is the best of three runs (:func:`benchmarks.timing.best_of`). Figures are
@@ -250,7 +250,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  speed-up stencil over fused: wall {prev['wall_s'] / cur['wall_s']:.2f}x, backward "
           f"{prev['backward_s'] / cur['backward_s']:.2f}x; forward cost relative difference "
           f"{rel:.1e}; fuel {fuel:.3f} kg")  # fmt: skip
-    del cur, prev
+    # the torch stage on the CPU, once (compiled by default at this size, compile included)
+    tor = bench_solve(model, "quick", "torch", repeat=1)
+    print_solve(tor, "torch   ")
+    rel_t = abs(tor["forward_cost"] - cur["forward_cost"]) / max(abs(cur["forward_cost"]), 1e-30)
+    print(f"  torch against numba: wall {cur['wall_s'] / tor['wall_s']:.2f}x the speed, forward "
+          f"cost relative difference {rel_t:.1e}")  # fmt: skip
+    del cur, prev, tor
     if args.paper:
         r = bench_solve(model, "paper", "numba", repeat=1)
         print_solve(r, "paper   ")
