@@ -29,7 +29,7 @@ __all__ = [
     "inputs_key",
     "solve_mission",
     "solve_problem_file",
-    "solver_options",
+    "solver_kernel",
 ]
 
 
@@ -77,7 +77,8 @@ def solve_mission(
 ) -> dict[str, Any]:  # fmt: skip
     """Solve one problem (see :func:`build_problem`) on ``grid`` and write its
     ``trajectory.csv``, ``summary.json`` and figures into ``out``; returns the summary.
-    ``backend``, ``device``, ``dtype``: the stage kernel (:func:`solver_options`).
+    ``backend``, ``device``, ``dtype``: the stage kernel (:func:`solver_kernel`), where it
+    runs and its float type (see :func:`dp_benchmark.solver.solve`).
 
     Raises:
         InfeasibleProblemError: the DP finds no feasible control sequence on the grid.
@@ -89,8 +90,8 @@ def solve_mission(
 
     p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
                       costs=costs)  # fmt: skip
-    sol = solve(p.model, load_grid(grid), progress=progress,
-                **solver_options(backend, device, dtype))  # fmt: skip
+    sol = solve(p.model, load_grid(grid), progress=progress, kernel=solver_kernel(backend),
+                device=device, dtype=dtype)  # fmt: skip
     traj = simulate(p.pt, p.demand, sol)
     summ = summary(traj, sol, mission=p.name, objective=objective,
                    aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
@@ -112,8 +113,8 @@ def solve_problem_file(
 
     data = read_problem(problem)
     model = TableStageModel(data)
-    sol = solve(model, axes_from_arrays(data), progress=progress,
-                **solver_options(backend, device, dtype))  # fmt: skip
+    sol = solve(model, axes_from_arrays(data), progress=progress, kernel=solver_kernel(backend),
+                device=device, dtype=dtype)  # fmt: skip
     stored = float(np.ravel(data["optimal_cost"])[0]) if "optimal_cost" in data else None
     summ = {
         "problem": str(problem),
@@ -132,16 +133,15 @@ def solve_problem_file(
     return summ
 
 
-def solver_options(backend: str, device: str, dtype: str) -> dict[str, str]:
-    """The solver's stage-kernel options for ``--backend numba|torch``, ``--device`` and
-    ``--dtype`` (see :func:`dp_benchmark.solver.solve`).
+def solver_kernel(backend: str) -> str:
+    """The solver's stage kernel (``solve(kernel=...)``) for ``--backend numba|torch``.
 
     Raises:
         ValueError: an unknown backend.
     """
     if backend not in ("numba", "torch"):
         raise ValueError(f"unknown backend {backend!r}; expected numba or torch")
-    return {"kernel": backend, "device": device, "dtype": dtype}
+    return backend
 
 
 def export_problem(
