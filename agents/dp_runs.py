@@ -47,6 +47,7 @@ __all__ = [
     "problem_axes",
     "solve_mission",
     "solve_problem_file",
+    "solver_kernel",
 ]
 
 #: the representations of the genset's running costs
@@ -140,10 +141,12 @@ def solve_mission(
     out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
     aux_kw: float | None = None, objective: str = "fuel", grid: str = "quick",
     costs: str = "poly", progress: bool = True, overwrite: bool = False,
-    resume: bool = True,
+    resume: bool = True, backend: str = "numba", device: str = "cpu", dtype: str = "float32",
 ) -> dict[str, Any]:  # fmt: skip
     """Solve one problem (see :func:`build_problem`) on ``grid`` and write its
     ``trajectory.csv``, ``summary.json`` and figures into ``out``; returns the summary.
+    ``backend``, ``device``, ``dtype``: the stage kernel (:func:`solver_kernel`), where it
+    runs and its float type (see :func:`dp_benchmark.solver.solve`).
 
     The backward pass is checkpointed (:func:`checkpointing`): an interrupted solve run
     again resumes where it stopped, unless ``resume`` is ``False``.
@@ -162,10 +165,13 @@ def solve_mission(
     check_out_dir(out, overwrite=overwrite)
     p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
                       costs=costs)  # fmt: skip
+    kernel = solver_kernel(backend, device, dtype)
     axes = problem_axes(grid, p.model)
     prepare_out_dir(out, overwrite=overwrite)
-    ckpt = checkpointing(resume, p.pt.cfg.digest(), model_version(), p.pt.objective, costs)
-    sol = solve(p.model, axes, progress=progress, checkpoint=ckpt)
+    ckpt = checkpointing(resume, p.pt.cfg.digest(), model_version(), p.pt.objective, costs,
+                         kernel, dtype)  # fmt: skip
+    sol = solve(p.model, axes, progress=progress, checkpoint=ckpt, kernel=kernel,
+                device=device, dtype=dtype)  # fmt: skip
     traj = simulate(p.pt, p.demand, sol)
     summ = summary(traj, sol, mission=p.name, objective=p.pt.objective,
                    aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s,
@@ -180,6 +186,10 @@ def solve_problem_file(
     progress: bool = True,
     overwrite: bool = False,
     resume: bool = True,
+    *,
+    backend: str = "numba",
+    device: str = "cpu",
+    dtype: str = "float32",
 ) -> dict:
     """Solve an exported problem file; write ``p_batt_w.csv`` and ``summary.json`` (the
     optimal cost next to the one stored in the file) into ``out``; returns the summary.
@@ -198,13 +208,15 @@ def solve_problem_file(
     from exms_gym.digest import files_digest
 
     check_out_dir(out, overwrite=overwrite)
+    kernel = solver_kernel(backend, device, dtype)
     with checked("problem"):
         data = read_problem(problem)
         model = TableStageModel(data)
         axes = axes_from_arrays(data)
     out = prepare_out_dir(out, overwrite=overwrite)
-    ckpt = checkpointing(resume, files_digest([problem]))
-    sol = solve(model, axes, progress=progress, checkpoint=ckpt)
+    ckpt = checkpointing(resume, files_digest([problem]), kernel, dtype)
+    sol = solve(model, axes, progress=progress, checkpoint=ckpt, kernel=kernel, device=device,
+                dtype=dtype)  # fmt: skip
     stored = float(np.ravel(data["optimal_cost"])[0]) if "optimal_cost" in data else None
     summ = {
         "problem": str(problem),
@@ -219,6 +231,25 @@ def solve_problem_file(
     np.savetxt(out / "p_batt_w.csv", sol.p_batt_w, delimiter=",")
     (out / "summary.json").write_text(json.dumps(summ, indent=2))
     return summ
+
+
+def solver_kernel(backend: str, device: str = "cpu", dtype: str = "float32") -> str:
+    """The solver's stage kernel (``solve(kernel=...)``) for ``--backend numba|torch``,
+    checked with the device and dtype before any work.
+
+    Raises:
+        InputError: an unknown backend or dtype, or a device or float64 on numba.
+    """
+    if backend not in ("numba", "torch"):
+        raise InputError("backend", f"unknown backend {backend!r}; expected numba or torch")
+    if dtype not in ("float32", "float64"):
+        raise InputError("dtype", f"unknown dtype {dtype!r}; expected float32 or float64")
+    if backend == "numba" and (device != "cpu" or dtype != "float32"):
+        raise InputError("backend", f"the numba backend runs in float32 on the CPU, not "
+                         f"{dtype} on {device!r}: give --backend torch")  # fmt: skip
+    if not (device == "cpu" or device == "cuda" or device.startswith("cuda:")):
+        raise InputError("device", f"unknown device {device!r}; expected cpu or cuda[:N]")
+    return backend
 
 
 def export_problem(

@@ -24,6 +24,9 @@ _GRID = typer.Option("quick", "--grid", help="quick | paper | a grid YAML file."
 _COSTS = typer.Option("poly", "--costs", help="poly (polynomial fits) | table (raw tables).")
 _PROGRESS = typer.Option(True, "--progress/--no-progress", help="Show a progress bar.")
 _OVERWRITE = typer.Option(False, "--overwrite", help="Empty a non-empty --out folder first.")
+_BACKEND = typer.Option("numba", "--backend", help="Stage kernel: numba | torch.")
+_DEVICE = typer.Option("cpu", "--device", help="Where the torch backend runs: cpu | cuda.")
+_DTYPE = typer.Option("float32", "--dtype", help="float32 | float64 (float64: torch backend).")
 
 
 def _one_source(mission: str | None, cycle: str | None) -> None:
@@ -46,6 +49,9 @@ def solve_cmd(
     resume: bool = typer.Option(
         True, "--resume/--no-resume", help="Resume an interrupted solve of the same problem."
     ),
+    backend: str = _BACKEND,
+    device: str = _DEVICE,
+    dtype: str = _DTYPE,
 ) -> None:
     """Solve one optimal-control problem by DP and write its results.
 
@@ -62,12 +68,14 @@ def solve_cmd(
         with refusing():  # InfeasibleProblemError among the errors
             if problem is not None:
                 summ = solve_problem_file(problem, out, progress, overwrite=overwrite,
-                                          resume=resume)  # fmt: skip
+                                          resume=resume, backend=backend, device=device,
+                                          dtype=dtype)  # fmt: skip
             else:
                 summ = solve_mission(out, mission=mission, cycle=cycle, aux_kw=aux_kw,
                                      objective=objective, grid=grid, costs=costs,
                                      progress=progress, overwrite=overwrite,
-                                     resume=resume)  # fmt: skip
+                                     resume=resume, backend=backend, device=device,
+                                     dtype=dtype)  # fmt: skip
     except SolveInterrupted as err:
         typer.echo(f"{err}; run the same command again to resume (--no-resume starts over)",
                    err=True)  # fmt: skip
