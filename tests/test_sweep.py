@@ -159,7 +159,8 @@ def test_the_readme_sweep_spec_is_valid():
     block = re.search(r"```yaml\n(.*?)```", section, flags=re.S).group(1)
     runs = expand(parse_spec(yaml.safe_load(block), "README.md"))
     assert len(runs) == 2 * 3 * 2 * 3 and len({r.key for r in runs}) == len(runs)
-    assert {r.inputs["objective"] for r in runs} == {"fuel", "exergy_destruction", "heat_exergy"}
+    assert {r.inputs["objective"] for r in runs} == {"fuel", "exergy_destruction",
+                                                    "fuel=1,heat_exergy=0.5"}  # fmt: skip
 
 
 def test_the_paper_grid_asks_for_the_memory_its_solve_holds():
