@@ -28,8 +28,8 @@ from agents.inputs import (
     check_out_dir,
     check_out_file,
     checked,
-    empty_dir,
     prepare_out_dir,
+    resume_dir,
 )
 from exms_gym.cache import atomic_write, load_or_none
 from exms_gym.digest import digest
@@ -56,12 +56,26 @@ COSTS = ("poly", "table")
 
 @dataclass(frozen=True)
 class Problem:
-    """A mission's DP problem: the powertrain, the demand, the stage model, the name."""
+    """A mission's DP problem: the powertrain, the demand, the stage model, the name, and
+    the options it was built with."""
 
     pt: Any
     demand: Any
     model: Any
     name: str
+    costs: str = "poly"
+    aux_kw: float | None = None
+
+    def results(self, sol: Any) -> tuple[Any, dict[str, Any]]:
+        """The trajectory of a solution, simulated by the model, and its summary."""
+        from dp_benchmark.results import simulate, summary
+
+        traj = simulate(self.pt, self.demand, sol)
+        summ = summary(traj, sol, mission=self.name, objective=self.pt.objective,
+                       aux_power_kw=float(self.aux_kw or 0.0), costs=self.costs,
+                       dt_s=self.demand.dt_s,
+                       reference_rates=self.pt.maps.reference_rates())  # fmt: skip
+        return traj, summ
 
 
 def build_problem(
@@ -95,7 +109,8 @@ def build_problem(
         m = load_mission(source, aux_power_kw=aux_kw)
         demand = compute_demand(m, pt.cfg)
     name = mission if mission is not None else Path(source).stem
-    return Problem(pt, demand, PowertrainStageModel(pt, demand.p_req_w, demand.dt_s), name)
+    model = PowertrainStageModel(pt, demand.p_req_w, demand.dt_s)
+    return Problem(pt, demand, model, name, costs=costs, aux_kw=aux_kw)
 
 
 def problem_axes(grid: str | Path, model: Any) -> Any:
@@ -158,7 +173,6 @@ def solve_mission(
         SolveInterrupted: interrupted (SIGINT); the same call resumes it.
     """
     from agents.reports.dp import write_results
-    from dp_benchmark.results import simulate, summary
     from dp_benchmark.solver import solve
     from exms_gym.maps import model_version
 
@@ -172,10 +186,7 @@ def solve_mission(
                          kernel, dtype)  # fmt: skip
     sol = solve(p.model, axes, progress=progress, checkpoint=ckpt, kernel=kernel,
                 device=device, dtype=dtype)  # fmt: skip
-    traj = simulate(p.pt, p.demand, sol)
-    summ = summary(traj, sol, mission=p.name, objective=p.pt.objective,
-                   aux_power_kw=float(aux_kw or 0.0), costs=costs, dt_s=p.demand.dt_s,
-                   reference_rates=p.pt.maps.reference_rates())  # fmt: skip
+    traj, summ = p.results(sol)
     write_results(out, traj, summ)
     return summ
 
@@ -330,15 +341,10 @@ def compare(
         keys[objective] = inputs_key(p, problem_axes(grid, p.model))
     run_key = digest(keys)
     stamp = base / "inputs.json"
-    if base.is_dir() and any(base.iterdir()):
-        same = stamp.is_file() and json.loads(stamp.read_text()).get("key") == run_key
-        if overwrite:
-            empty_dir(base)
-        elif not same:
-            raise InputError("out", f"the folder {base} holds other results than a comparison "
-                             "of these inputs (a changed cycle, option or model?): choose "
-                             "another folder, or give --overwrite to empty it first")  # fmt: skip
-    base.mkdir(parents=True, exist_ok=True)
+    same = stamp.is_file() and json.loads(stamp.read_text()).get("key") == run_key
+    resume_dir(base, ours=same, overwrite=overwrite,
+               holds="holds other results than a comparison of these inputs (a changed "
+               "cycle, option or model?)")  # fmt: skip
     inputs = {"mission": mission, "cycle": None if cycle is None else str(cycle),
               "aux_kw": aux_kw, "grid": str(grid), "costs": costs}  # fmt: skip
     stamp.write_text(json.dumps({"key": run_key, "inputs": inputs, "keys": keys}, indent=2))

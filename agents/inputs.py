@@ -112,6 +112,26 @@ def empty_dir(path: str | Path, argument: str = "out") -> None:
             child.unlink()
 
 
+def resume_dir(path: str | Path, *, ours: bool, overwrite: bool, holds: str,
+               argument: str = "out") -> Path:  # fmt: skip
+    """Make ``path`` a folder a command resumes into: kept when it is empty or ``ours``
+    (holds this command's earlier run), emptied first with ``overwrite``, else refused
+    as one that ``holds`` something else.
+
+    Raises:
+        InputError: naming ``argument``.
+    """
+    path = Path(path)
+    if path.is_dir() and any(path.iterdir()):
+        if overwrite:
+            empty_dir(path, argument)
+        elif not ours:
+            raise InputError(argument, f"the folder {path} {holds}: choose another folder, "
+                             "or give --overwrite to empty it first")  # fmt: skip
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def check_out_file(path: str | Path, suffixes: tuple[str, ...], *, argument: str = "out") -> Path:
     """Check, without touching anything, that a file with one of ``suffixes`` can be
     written at ``path`` (its folder is created when it is written)."""

@@ -74,8 +74,13 @@ def pareto_front(
     from agents.reports.pareto import front_figure
     from dp_benchmark.diagnostics import InfeasibleProblemError
     from dp_benchmark.grid import load_grid
-    from dp_benchmark.results import simulate, summary
     from dp_benchmark.solver import solve
+
+    def solved(objective: str) -> dict[str, Any]:
+        p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
+                          costs=costs)  # fmt: skip
+        sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False)
+        return p.results(sol)[1]
 
     with checked("pair"):
         weights = front_weights(pair, points)
@@ -92,18 +97,13 @@ def pareto_front(
                                "w_second": wb, "error": ""}  # fmt: skip
         summ = named.get(objective)
         if summ is None:
-            p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
-                              costs=costs)  # fmt: skip
             try:
-                sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False)
+                summ = solved(objective)
             except InfeasibleProblemError as err:
                 row["error"] = f"infeasible: {err.reason} at stage {err.stage}"
                 log(f"{objective}: {row['error']}")
                 rows.append(row)
                 continue
-            summ = summary(simulate(p.pt, p.demand, sol), sol, mission=p.name,
-                           objective=objective, aux_power_kw=float(aux_kw or 0.0), costs=costs,
-                           dt_s=p.demand.dt_s, reference_rates=p.pt.maps.reference_rates())  # fmt: skip
             if objective in OBJECTIVES:
                 named[objective] = summ
             log(f"{objective}: fuel {summ['fuel_kg']:.4f} kg, heat {summ['heat_exergy_mj']:.3f} MJ")
@@ -114,16 +114,10 @@ def pareto_front(
     for objective in OBJECTIVES:  # the third strategy, to mark it too
         if objective in named:
             continue
-        p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
-                          costs=costs)  # fmt: skip
         try:
-            sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False)
+            named[objective] = solved(objective)
         except InfeasibleProblemError as err:
             log(f"{objective}: not marked, infeasible: {err.reason} at stage {err.stage}")
-            continue
-        named[objective] = summary(simulate(p.pt, p.demand, sol), sol, mission=p.name,
-                                   objective=objective, aux_power_kw=float(aux_kw or 0.0),
-                                   costs=costs, dt_s=p.demand.dt_s)  # fmt: skip
     df = pd.DataFrame(rows, columns=list(FRONT_COLUMNS)).astype({"error": str})
     df.to_csv(out / "front.csv", index=False)
     front_figure(df, pair, {o: s for o, s in named.items() if o in OBJECTIVES}, out / "front.png")

@@ -197,7 +197,7 @@ _MARK = "reproduce.json"
 
 def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool) -> Path:
     """Check the inputs and the folder before any part runs; mark the folder as ours."""
-    from agents.inputs import InputError, check_out_dir, checked, empty_dir
+    from agents.inputs import InputError, check_out_dir, checked, resume_dir
     from dp_benchmark.grid import load_grid
     from exms_gym.missions import list_missions
 
@@ -213,14 +213,12 @@ def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool) -> P
         raise InputError("missions", f"unknown missions {unknown}")
     check_out_dir(out, overwrite=True)
     ours = (out / _MARK).is_file() or (out / "maps" / "stamp.json").is_file()
-    if out.is_dir() and any(out.iterdir()):
-        if overwrite:
-            empty_dir(out)
-        elif not ours:
-            raise InputError("out", f"the folder {out} is not empty and holds no earlier "
-                             "reproduction to resume: choose another folder, or give "
-                             "--overwrite to empty it first")  # fmt: skip
-    out.mkdir(parents=True, exist_ok=True)
+    resume_dir(
+        out,
+        ours=ours,
+        overwrite=overwrite,
+        holds="is not empty and holds no earlier reproduction to resume",
+    )
     (out / _MARK).write_text(json.dumps({"version": __version__}))
     return out
 

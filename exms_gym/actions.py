@@ -42,10 +42,6 @@ class ActionMap(NamedTuple):
     p_gen_min_w: float
     p_gen_max_w: float
 
-    @property
-    def span_w(self) -> float:
-        return self.p_gen_max_w - self.p_gen_min_w
-
     def p_gen(self, action):
         """Genset power command [W] of an action (scalar or array)."""
         if not isinstance(action, float):

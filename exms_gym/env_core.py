@@ -169,7 +169,6 @@ class EnvCore:
             soc_span=pt.soc_max - pt.soc_min, t_obs_lo_c=t_lo,
             t_obs_span_k=pt.t_gen_max_c + T_GEN_MARGIN_K - t_lo,
         )  # fmt: skip
-        self.kernel_params = pt.kernel_params
         self._packed = (*pt.kernel_params.packed(), tuple(self.ep))
         self.action_map: ActionMap = pt.action_map
         self.n_obs = 2 + self.mobs_all.shape[1]
