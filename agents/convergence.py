@@ -139,23 +139,27 @@ def convergence(
     return _with_errors(rows, Path(grids[-1]).stem)
 
 
-def publish_reference_errors(table: pd.DataFrame, file: Path | None = None) -> Path:
-    """Store the ``reference`` grid's error against the ``paper`` grid, per (mission,
-    objective), with the digests that say what it was measured on."""
+def publish_reference_errors(table: pd.DataFrame, reference_grid: str | Path = "reference",
+                             file: Path | None = None) -> Path:  # fmt: skip
+    """Store the error of ``reference_grid`` (the table's rows of that grid's name) against
+    the ``paper`` grid, per (mission, objective), with the digests of the vehicle, the
+    model and the grid's values it was measured on."""
     from dp_benchmark.source import source_digest
     from exms_gym.config import load_vehicle_config
     from exms_gym.maps import model_version
 
     file = reference_errors.REFERENCE_ERRORS if file is None else file
-    ref = table[table.grid == "reference"]
+    ref = table[table.grid == Path(reference_grid).stem]
     if ref.empty or not (table.grid == "paper").any():
-        raise ValueError("the table needs both the reference and the paper grid")
+        raise ValueError(f"the table needs both the {Path(reference_grid).stem} and the "
+                         "paper grid")  # fmt: skip
     errors = [
         {"mission": r.mission, "objective": r.objective, "error_pct": float(r.error_pct),
          "reference_solve_time_s": float(r.solve_time_s)}
         for r in ref.itertuples() if r.status == "solved"
     ]  # fmt: skip
     data = {"config_digest": load_vehicle_config().digest(), "model_version": model_version(),
-            "dp_source": source_digest(), "errors": errors}  # fmt: skip
+            "dp_source": source_digest(), "grid": reference_errors.grid_key(reference_grid),
+            "errors": errors}  # fmt: skip
     atomic_write(file, lambda f: f.write_text(json.dumps(data, indent=1) + "\n"))
     return file

@@ -344,8 +344,7 @@ def evaluate(
                     if progress:
                         print(f"{name:>20} {objective:>18}              dp: failed: {err}")
             dp_j = dp.soc_corrected if dp is not None else None
-            ref_err = (reference_error(name, objective, v.digest)
-                       if Path(str(grid)).stem == "reference" else None)  # fmt: skip
+            ref_err = reference_error(name, objective, v.digest, grid)
             runs = []
             if dp is not None:
                 dp.trajectory.mission = name

@@ -12,24 +12,37 @@ from pathlib import Path
 
 from exms_gym.config import shipped_path
 
-__all__ = ["REFERENCE_ERRORS", "reference_error"]
+__all__ = ["REFERENCE_ERRORS", "grid_key", "reference_error"]
 
 REFERENCE_ERRORS = shipped_path("agents", "data", "reference_error.json")
 
 
-def reference_error(mission: str, objective: str, cfg_digest: str,
+def grid_key(grid: str | Path) -> str:
+    """The digest of a grid's values (a shipped name or a file): the stored errors hold
+    for the grid they were measured on, whatever its file is called."""
+    import dataclasses
+
+    from dp_benchmark.grid import load_grid
+    from exms_gym.digest import digest
+
+    return digest(repr(dataclasses.replace(load_grid(grid), name="")))
+
+
+def reference_error(mission: str, objective: str, cfg_digest: str, grid: str | Path,
                     file: Path | None = None) -> float | None:  # fmt: skip
-    """The stored |error| (percent) of the reference grid against the paper grid, or
-    ``None`` where none was measured on this vehicle and model. (The DP source is recorded
-    but not compared: a change of the solver's code that keeps its results leaves the
-    grids' errors as they were; the solver's regression tests guard that.)"""
+    """The stored |error| (percent) against the paper grid of the DP on ``grid``, or
+    ``None`` where none was measured for that grid on this vehicle and model. (The DP
+    source is recorded but not compared: a change of the solver's code that keeps its
+    results leaves the grids' errors as they were; the solver's regression tests guard
+    that.)"""
     from exms_gym.maps import model_version
 
     file = REFERENCE_ERRORS if file is None else file
     if not file.is_file():
         return None
     data = json.loads(file.read_text())
-    if (data.get("config_digest"), data.get("model_version")) != (cfg_digest, model_version()):
+    measured_on = (data.get("config_digest"), data.get("model_version"), data.get("grid"))
+    if measured_on != (cfg_digest, model_version(), grid_key(grid)):
         return None
     for e in data.get("errors", []):
         if (e["mission"], e["objective"]) == (mission, objective):

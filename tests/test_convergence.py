@@ -68,16 +68,23 @@ def test_a_rerun_skips_what_is_done(run, grids):
     assert again.equals(table)
 
 
-def test_the_published_error_is_used_only_for_its_own_vehicle(run, tmp_path):
+def test_the_published_error_is_used_only_for_its_own_vehicle_and_grid(run, grids, tmp_path):
     _, table, _ = run
-    file = publish_reference_errors(table, tmp_path / "reference_error.json")
+    file = publish_reference_errors(table, grids[0], tmp_path / "reference_error.json")
     digest = load_vehicle_config().digest()
     stored = json.loads(file.read_text())
     assert stored["config_digest"] == digest and len(stored["errors"]) == 2
     row = table[(table.objective == "fuel") & (table.grid == "reference")].iloc[0]
-    assert reference_error("munson", "fuel", digest, file) == pytest.approx(abs(row.error_pct))
-    assert reference_error("munson", "fuel", "another-vehicle", file) is None
-    assert reference_error("munson-slope", "fuel", digest, file) is None
+    got = reference_error("munson", "fuel", digest, grids[0], file)
+    assert got == pytest.approx(abs(row.error_pct))
+    assert reference_error("munson", "fuel", "another-vehicle", grids[0], file) is None
+    assert reference_error("munson-slope", "fuel", digest, grids[0], file) is None
+    # the paper grid was not measured against itself: its values are another key
+    assert reference_error("munson", "fuel", digest, grids[1], file) is None
+    # the same values under another file name are the same grid
+    renamed = tmp_path / "mine.yaml"
+    renamed.write_text(open(grids[0]).read())
+    assert reference_error("munson", "fuel", digest, str(renamed), file) == got
 
 
 @pytest.mark.parametrize(

@@ -118,30 +118,33 @@ def test_each_run_reports_its_charge_its_time_and_its_reference(setup, monkeypat
     policy's time per step, and the reference grid's stored error where there is one."""
     import json
 
+    from agents.reference_errors import grid_key
     from exms_gym.config import load_vehicle_config
     from exms_gym.maps import model_version
 
     monkeypatch.setattr("agents.evaluate._cache_dir", lambda: setup / "cache" / "dp")
-    grid = tmp_path / "reference.yaml"  # a grid named like the reference: its error is read
-    grid.write_text((setup / "grid.yaml").read_text())
+    grid = str(setup / "grid.yaml")  # the grid the stored error was measured on
     stored = tmp_path / "reference_error.json"
     stored.write_text(json.dumps({
         "config_digest": load_vehicle_config().digest(), "model_version": model_version(),
+        "grid": grid_key(grid),
         "errors": [{"mission": "short", "objective": "fuel", "error_pct": -0.042}],
     }))  # fmt: skip
     monkeypatch.setattr("agents.reference_errors.REFERENCE_ERRORS", stored)
     lines: list[str] = []
     monkeypatch.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
     df = evaluate(["dp", "thermostat", "power_follower"], [str(setup / "short.csv")], ["fuel"],
-                  tmp_path / "out", grid=str(grid), figures=False)  # fmt: skip
+                  tmp_path / "out", grid=grid, figures=False)  # fmt: skip
     np.testing.assert_allclose(df.soc_deviation, df.soc_final - 0.6, atol=1e-12)
     assert list(df.charge_sustaining) == list(np.abs(df.soc_final - 0.6) <= 0.02)
     assert (df.ms_per_step > 0).all() and np.isfinite(df.ms_per_step).all()
     assert (df.dp_reference_error_pct == 0.042).all()
     assert any("(reference ±0.04 %)" in x and "thermostat" in x for x in lines)
-    # a grid of another name has no stored error
+    # a grid of other values has no stored error, even under the measured grid's name
+    other_grid = tmp_path / "grid.yaml"
+    other_grid.write_text("d_soc: 0.004\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
     other = evaluate(["dp"], [str(setup / "short.csv")], ["fuel"], tmp_path / "out2",
-                     grid=str(setup / "grid.yaml"), figures=False, progress=False)  # fmt: skip
+                     grid=str(other_grid), figures=False, progress=False)  # fmt: skip
     assert other.dp_reference_error_pct.isna().all()
 
 

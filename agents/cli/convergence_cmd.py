@@ -48,4 +48,9 @@ def convergence(
         typer.echo(shown)
         typer.echo(f"wrote {out / 'convergence.csv'}")
         if publish:
-            typer.echo(f"wrote {publish_reference_errors(table)}")
+            from agents.inputs import InputError
+
+            refs = [g for g in _items(grids) if Path(g).stem == "reference"]
+            if not refs:
+                raise InputError("grids", "--publish needs the reference grid among --grids")
+            typer.echo(f"wrote {publish_reference_errors(table, refs[0])}")
