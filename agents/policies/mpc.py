@@ -341,8 +341,8 @@ def make_mpc(name: str, mission, objective: Any = "fuel", *, pt: Powertrain | No
     the quick grid). ``settings`` go to :class:`MPC` (``horizon_s``, ``noise``, ...).
 
     Raises:
-        PolicyError: an unknown name or objective, an objective other than ``pt``'s, or a
-            bad setting.
+        PolicyError: an unknown name or objective, an objective other than ``pt``'s, a
+            bad setting, or (``mpc_dp``) a mission the offline DP finds infeasible.
     """
     from exms_gym.demand import load_demand
     from exms_gym.objectives import check_objective
@@ -371,8 +371,13 @@ def make_mpc(name: str, mission, objective: Any = "fuel", *, pt: Powertrain | No
         from dp_benchmark.solver import solve
 
         grid = settings.get("grid") or load_mpc_settings(settings.get("config"))["grid"]
-        sol = solve(PowertrainStageModel(pt, p_req, settings.get("dt_s", 1.0)), grid,
-                    store_policy=False)  # fmt: skip
+        try:
+            sol = solve(PowertrainStageModel(pt, p_req, settings.get("dt_s", 1.0)), grid,
+                        store_policy=False)  # fmt: skip
+        except ValueError as err:  # the DP's InfeasibleProblemError among them
+            raise PolicyError(
+                f"{base}: no offline DP to take the terminal cost from: {err}"
+            ) from None
         pol = DPTerminalMPC(pt, p_req, sol, **settings)
     if named:  # the settings in the name name its results
         what = ", ".join(f"{k}={v:g}" for k, v in named.items())
