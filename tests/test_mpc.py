@@ -173,12 +173,16 @@ def test_the_noisy_preview_is_seeded_and_grows_with_the_look_ahead(folder, fuel)
     one.reset(seed=2)  # reset's seed replaces the constructor's
     np.testing.assert_array_equal(one.preview(10, 20), p2)
     np.testing.assert_array_equal(MPC(fuel, p_req, horizon_s=20).preview(10, 20), p_req[10:30])
-    # the relative error: zero-mean Gaussian of std noise * t / noise_at_s (60 s)
+    # the relative error: zero-mean Gaussian of std noise * t / noise_at_s (60 s), its
+    # look-aheads correlated as a random walk's, sqrt(i / j)
     pol = MPC(fuel, np.full(40, 20e3), horizon_s=40, noise=0.3, seed=0)
     err = np.array([pol.preview(0, 40) / 20e3 - 1.0 for _ in range(4000)])
     want = 0.3 * np.arange(40) / 60.0
     np.testing.assert_allclose(err.std(axis=0)[1:], want[1:], rtol=0.08)
     assert np.all(np.abs(err.mean(axis=0)[1:]) < 4 * want[1:] / math.sqrt(4000))
+    corr = np.corrcoef(err[:, 1:].T)
+    for i, j in ((1, 4), (10, 39), (38, 39)):
+        assert corr[i - 1, j - 1] == pytest.approx(math.sqrt(i / j), abs=0.05)
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [

@@ -25,12 +25,16 @@ Terminal cost J_H(SOC, T_gen), in the objective's SI unit:
 Preview: perfect by default (the mission's own demand). With ``noise`` > 0 the demand
 previewed at step k for step k + j (j ≥ 1; the present one is exact) is
 
-    P̂ = P_req[k + j] · (1 + σ(j·dt)·ε),   σ(t) = noise · t / noise_at_s,   ε ~ N(0, 1)
+    P̂ = P_req[k + j] · (1 + σ(j·dt)·z_j),   σ(t) = noise · t / noise_at_s,
+    z_j = (η_1 + ... + η_j) / √j,   η_i ~ N(0, 1) independent
 
-drawn anew at every step, independent across steps and look-ahead times (a forecast
-whose relative error grows linearly with how far ahead it looks), from a generator
-seeded at ``reset`` (``seed``), and capped at the most the powertrain can deliver
-(P_gen,max plus the pack's largest discharge power).
+so that its relative error at look-ahead t has standard deviation σ(t), growing linearly
+with how far ahead the forecast looks, and errors at two look-aheads are correlated as a
+random walk's (corr(z_i, z_j) = √(i/j)): a forecast that drifts off, which the coarse
+stages' mean does not average away as it would white noise. The η are drawn anew at every
+step (a new forecast, independent of the last) from a generator seeded at ``reset``
+(``seed``); a previewed demand is capped at the most the powertrain can deliver (P_gen,max
+plus the pack's largest discharge power).
 
 Parameter | Unit | Default | Source
 --- | --- | --- | ---
@@ -246,9 +250,11 @@ class MPC(Policy):
         """The demand of steps k..k+n−1 as seen at step k (the present one exact)."""
         p = self.p_req_w[k : k + n].copy()
         if self.noise > 0.0:
-            eps = self.rng.standard_normal(self.horizon - 1)[: n - 1]
-            sigma = self.noise * self.dt_s * np.arange(1, n) / self.noise_at_s
-            p[1:] = np.minimum(p[1:] * (1.0 + sigma * eps), self.p_serve_max_w)
+            j = np.arange(1, self.horizon)
+            # a random walk along the look-ahead, scaled to unit variance at every j
+            z = (np.cumsum(self.rng.standard_normal(self.horizon - 1)) / np.sqrt(j))[: n - 1]
+            sigma = self.noise * self.dt_s * j[: n - 1] / self.noise_at_s
+            p[1:] = np.minimum(p[1:] * (1.0 + sigma * z), self.p_serve_max_w)
         return p
 
     # -- acting ---------------------------------------------------------------------------
