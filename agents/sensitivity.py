@@ -71,7 +71,10 @@ def variant_findings(
         traj = pd.read_csv(file)
         summ = dict(row)
         if study.costs == "poly" and maps is not None:
-            summ["poly"] = poly_totals(traj, maps, key[1])
+            try:
+                summ["poly"] = poly_totals(traj, maps, key[1])
+            except RuntimeError:  # a quantity's fit along this line is not positive
+                pass  # its polynomial-evaluated findings are not measured
         summaries[key] = summ
         trajectories[key] = traj
     lines = map_findings(maps) if maps is not None else []
@@ -211,17 +214,29 @@ def sensitivity(
     ours = (out / _MARK).is_file()
     resume_dir(out, ours=ours, overwrite=overwrite,
                holds="is not empty and holds no earlier sensitivity study to resume")  # fmt: skip
-    (out / _MARK).write_text(json.dumps({"study": path.name}) + "\n")
+    mark = json.loads((out / _MARK).read_text()) if ours else {"study": path.name, "calls": []}
+    variants = expand_study(spec, vehicle)
+    todo = _missing(spec, variants, out / "runs")
     t0 = time.perf_counter()
     frame = run_study(spec, out, base=vehicle, in_process=in_process, num_cpus=num_cpus,
                       progress=progress, log=log)  # fmt: skip
-    variants = expand_study(spec, vehicle)
+    if todo:  # the calls that ran something: the study's run time is their sum
+        mark.setdefault("calls", []).append(
+            {
+                "base": vehicle.name,
+                "variants_run": len(todo),
+                "wall_s": round(time.perf_counter() - t0, 1),
+            }
+        )
+    (out / _MARK).write_text(json.dumps(mark) + "\n")
     table = results_table(out / "runs")
     meta = {"study": path.name, "base": vehicle.name, "config_digest": vehicle.digest,
             "grid": spec.grid, "costs": spec.costs, "horizon_s": spec.horizon_s,
             "missions": spec.missions, "objectives": spec.objectives,
             "variants": len(variants), "runs": len(variants) * len(spec.missions) * len(spec.objectives),
-            "run_time_s": round(time.perf_counter() - t0, 1),
+            "run_time_s": round(sum(c["wall_s"] for c in mark.get("calls", [])
+                                    if c.get("base") == vehicle.name), 1),
+            "this_call_s": round(time.perf_counter() - t0, 1),
             "runs_wall_s": round(sum(float(_variant_rows(variant_spec(spec, v), table)
                                            ["wall_time_s"].astype(float).sum())
                                      for v in variants), 1),
@@ -230,5 +245,5 @@ def sensitivity(
                                "with": p.with_, "source": p.source}
                            for n, p in spec.parameters.items()}}  # fmt: skip
     write_sensitivity(out, frame, meta, heat_curves(variants), variant_table(variants))
-    log(f"sensitivity: {out} ({meta['run_time_s']:.0f} s)")
+    log(f"sensitivity: {out} ({meta['this_call_s']:.0f} s)")
     return out

@@ -35,7 +35,7 @@ PAPER_READINGS = {
     "generator.reactances": "constant",
     "generator.destruction_terms": "eq11",
     "genset.positive_x_others": "allowed",
-    "generator.thermal_capacity_j_per_k": 29126.0,
+    "generator.thermal_capacity_j_per_k": 759900.0,  # m c_p, as m_atv (docs/modelling.md §12.4)
     "engine.wall_temp_k": 522.0,
 }
 

@@ -408,7 +408,8 @@ def sensitivity_section(folder: str | Path, root: str | Path | None = None) -> l
             f"{meta.get('variants', '?')} variants, each solving "
             f"{', '.join(meta.get('missions', []))} for "
             f"{', '.join(meta.get('objectives', []))} by DP on the {meta.get('grid')} grid "
-            f"({meta.get('runs', '?')} solves, {meta.get('run_time_s', 0):.0f} s).")  # fmt: skip
+            f"({meta.get('runs', '?')} solves; the runs took {meta.get('run_time_s', 0) / 60:.0f} "
+            f"min, their own wall times summing to {meta.get('runs_wall_s', 0) / 60:.0f} min).")  # fmt: skip
     parts = ["<h2>Sensitivity of the findings</h2>", f"<p class='lead'>{html.escape(lead)}</p>"]
     parts.append("<h3>Which parameter flips which finding</h3>")
     parts.append(html.table(pd.read_csv(folder / "flip_summary.csv")))
