@@ -300,3 +300,43 @@ def test_the_outputs_and_the_report_section(tiny, tmp_path, html_tables):
     expl = json.loads((out / "explanations.json").read_text())
     shown = [t for t in tables if t and "evidence" in t[0]]
     assert len(shown[0]) == len(expl) if expl else not shown
+
+
+#: the findings the README says no documented reading reaches, under either profile
+UNREACHED = [("exms2_11_110kw", "munson-slope-aux40"), ("exms1_vs_ems_destruction_poly", "munson"),
+             ("exms1_vs_ems_destruction_poly", "munson-slope"),
+             ("exms1_vs_ems_fuel_poly", "munson-slope-aux40")]  # fmt: skip
+
+
+@pytest.mark.parametrize("profile", ["m_atv", "m_atv-paper"])
+def test_the_kept_studies_say_what_the_readme_says(profile):
+    from pathlib import Path
+
+    from agents.reports.sensitivity import NO_FLIP
+
+    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "sensitivity" / profile
+    frame = pd.read_csv(folder / "findings.csv")
+    # every verdict is the criterion applied to the value, as the findings module does
+    for r in frame.to_dict("records"):
+        value = r["metric_value"]
+        if isinstance(value, str):
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        elif pd.isna(value):
+            value = None
+        assert r["verdict"] == holds(value, CLAIMS[r["finding"]].criterion), r
+    expl = {(e["finding"], e["mission"]): e
+            for e in json.loads((folder / "explanations.json").read_text())}  # fmt: skip
+    for key in UNREACHED:
+        assert expl[key]["evidence"] == NO_FLIP, key
+    # ExMS 2 avoids low powers only where slow idling is made infeasible, if at all
+    below = expl[("exms2_below_8kw", "munson-slope")]
+    assert {r["parameter"] for r in below["readings"]} <= {"cool_wall_filtered"}
+    # the generator's temperature on munson-slope agrees, and C_gen is what decides it
+    base = frame[frame["variant"] == "base"].set_index(["finding", "mission"])
+    assert bool(base.loc[("t_gen_below_40", "munson-slope"), "verdict"])
+    flips = pd.read_csv(folder / "flips.csv")
+    t_gen = flips[flips["finding"] == "t_gen_below_40"]
+    assert "c_gen" in set(t_gen["parameter"])
