@@ -31,6 +31,8 @@ from dp_benchmark.grid import GridAxes
 from dp_benchmark.kernels import (
     BIG,
     INFEASIBLE,
+    abs_max_feasible,
+    extend_temp_kernel,
     pad_cost_to_go,
     padded_width,
     stage_kernel,
@@ -39,6 +41,7 @@ from dp_benchmark.kernels import (
     stencil_coefficients,
     viable_temp_kernel,
 )
+from dp_benchmark.lanes import lane_coefficients, lane_tables, stage_lanes, tile_buffer
 from dp_benchmark.problem import StageModel
 from dp_benchmark.tables import SocTables, TempTables, temp_tables
 from dp_benchmark.torch_stage import DTYPES, TorchStage
@@ -54,7 +57,8 @@ __all__ = [
 ]
 
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
-KERNELS = ("numba", "fused", "numpy", "torch")  # the stage kernels backward_pass can run
+# the stage kernels backward_pass can run
+KERNELS = ("lanes", "numba", "fused", "numpy", "torch")
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
 # stage's tables are built on another thread meanwhile.
@@ -104,7 +108,7 @@ def backward_pass(
     *,
     progress: bool = False,
     store_policy: bool = True,
-    kernel: str = "numba",
+    kernel: str = "lanes",
     tie_rtol: float = 4e-7,
     checkpoint: BackwardCheckpoint | None = None,
     device: str = "cpu",
@@ -121,10 +125,13 @@ def backward_pass(
         slope_t: the T_gen penalty's slope per kelvin past a row's feasible range.
         progress: show a progress bar with stages per second and the time left.
         store_policy: keep the uint16 policy of every stage.
-        kernel: ``"numba"`` (fused parallel stencil kernel where every next temperature
-            is within one cell, else ``"fused"``), ``"fused"`` (the fused parallel gather
-            kernel :func:`~dp_benchmark.kernels.stage_kernel` at every stage), ``"numpy"``
-            or ``"torch"`` (:class:`~dp_benchmark.torch_stage.TorchStage`).
+        kernel: ``"lanes"`` (:func:`~dp_benchmark.lanes.stage_lanes`, SOC rows as SIMD
+            lanes, where every next temperature is within one cell, else ``"fused"``),
+            ``"numba"`` (the fused parallel stencil kernel under the same condition, else
+            ``"fused"``), ``"fused"`` (the fused parallel gather kernel
+            :func:`~dp_benchmark.kernels.stage_kernel` at every stage), ``"numpy"`` or
+            ``"torch"`` (:class:`~dp_benchmark.torch_stage.TorchStage`). In float32 all
+            of them give the same cost-to-go and policy.
         tie_rtol: ties within this fraction of the cost-to-go scale go to the lowest
             control index.
         checkpoint: resume from it if it holds completed stages, save into it every so
@@ -156,6 +163,11 @@ def backward_pass(
     cost_to_go[n, :n_s] = terminal_cost(axes.soc, model, slope, dtype)[:, None]
     n_tp = padded_width(n_t)
     jp = np.zeros((n_s + 2, n_tp), np.float32)  # padded copy of J_{k+1} for the stencil kernel
+    # the lane kernel's vector code exists only compiled: without numba's JIT (debugging)
+    # its stages run on the gather kernel
+    use_lanes = kernel == "lanes" and not numba.config.DISABLE_JIT  # type: ignore[attr-defined]
+    lanes = lane_tables(st) if use_lanes else None
+    tiles = tile_buffer(n_s + 2, n_t) if use_lanes else None  # J_{k+1} for "lanes"
     evaluations = 0
     t0 = time.perf_counter()
     t_side_s = 0.0
@@ -163,12 +175,14 @@ def backward_pass(
     def tables(k: int) -> tuple[TempTables, np.ndarray | None, float]:
         ts = time.perf_counter()
         tt = temp_tables(model, axes, k, dt)
-        coef = (
-            stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp) if kernel == "numba" else None
-        )
+        coef = None
+        if kernel == "numba":
+            coef = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp)
+        elif use_lanes:
+            coef = lane_coefficients(tt.t_idx, tt.t_w, tt.t_cost)
         return tt, coef, time.perf_counter() - ts
 
-    scale_next = _abs_max_finite(cost_to_go[n])
+    scale_next = abs_max_feasible(cost_to_go[n])
     t_viable = np.full((n + 1, n_s + 1), -np.inf)
     t_viable[n, :n_s] = model.t_gen_max_c
     arrays = {"cost_to_go": cost_to_go, "policy": policy, "t_viable": t_viable}
@@ -195,7 +209,7 @@ def backward_pass(
             i0, i1, j0, j1, f0, f1 = (int(v) for v in box[k])
             j_next = cost_to_go[k + 1]
             scale = scale_next
-            scale += float(np.max(np.abs(tt.t_cost[tt.t_cost < INFEASIBLE]), initial=0.0))
+            scale += abs_max_feasible(tt.t_cost)
             tie_tol = np.float32(tie_rtol * scale)
             sk = st
             u_lo = np.maximum(sk.u_lo, tt.u_first).astype(np.int32)
@@ -207,7 +221,12 @@ def backward_pass(
                 t_viable[k + 1], sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_next_c, axes.temp_c,
                 model.t_gen_max_c, 0, n_s, t_viable[k],
             )  # fmt: skip
-            if coef is not None:
+            if coef is not None and lanes is not None:
+                ev = stage_lanes(
+                    j_next, sk.s_idx, lanes, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
+                    cost_to_go[k], pol, tiles,
+                )  # fmt: skip
+            elif coef is not None:
                 pad_cost_to_go(j_next, jp)
                 ev = stage_kernel_stencil(
                     j_next, sk.s_idx, sk.s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
@@ -223,8 +242,8 @@ def backward_pass(
                 raise empty_box_error(model, axes, st, tt, cost_to_go, box, k)
             _extend_rows(cost_to_go[k], axes.soc, i0, i1, j0, j1, f0, f1, slope)
             # the tie tolerance scales with the solved cost-to-go, not with the T penalty
-            scale_next = _abs_max_finite(cost_to_go[k])
-            _extend_temp(cost_to_go[k], axes.temp_c, min(f0, i0), max(f1, i1), slope_t)
+            scale_next = abs_max_feasible(cost_to_go[k])
+            extend_temp_kernel(cost_to_go[k], axes.temp_c, min(f0, i0), max(f1, i1), slope_t)
             el = time.perf_counter() - t0
             state.update(next_stage=k - 1, scale_next=scale_next, evaluations=evaluations,
                          elapsed_s=prior_s + el, temp_side_s=t_side_s)  # fmt: skip
@@ -256,7 +275,8 @@ def _saved_on_interrupt(checkpoint: BackwardCheckpoint | None, arrays: dict, sta
 def _stage_function(kernel: str, device: str, dtype: str, threads: int, evaluations: int):
     """The stage function of ``kernel`` (called like :func:`~dp_benchmark.kernels.stage_numpy`)
     in ``dtype`` on ``device`` (torch on the CPU: on ``threads`` threads, as numba, compiled
-    for a solve of ``evaluations`` or more); the stencil kernel is called by the loop."""
+    for a solve of ``evaluations`` or more); the stencil and lane kernels are called by the
+    loop, with this one (the gather kernel) at the stages they do not apply to."""
     if dtype not in DTYPES:
         raise ValueError(f"unknown dtype {dtype!r}; expected one of {', '.join(DTYPES)}")
     if kernel == "torch":
@@ -315,36 +335,6 @@ def _numba_threads(n: int):
         yield
     finally:
         numba.set_num_threads(before)
-
-
-def _abs_max_finite(j: np.ndarray) -> float:
-    """The largest magnitude among the feasible cells of ``j`` (0 if there are none)."""
-    finite = j[j < INFEASIBLE]
-    return float(np.max(np.abs(finite))) if finite.size else 0.0
-
-
-def _extend_temp(j, temp, i0, i1, slope) -> None:
-    """Fill the big-M cells of rows [i0, i1) above (below) their feasible T range with the
-    linear extension of the highest (lowest) feasible cell, ``slope`` per kelvin, clamped
-    at big-M: the T_gen constraint as a penalty on the distance past its boundary."""
-    blk = j[i0:i1]
-    ok = blk < INFEASIBLE
-    has = ok.any(axis=1)
-    if ok.all() or not has.any():
-        return
-    n_t = blk.shape[1]
-    r = np.flatnonzero(has & ~ok.all(axis=1))
-    sub = blk[r]
-    first = ok[r].argmax(axis=1)
-    last = n_t - 1 - ok[r, ::-1].argmax(axis=1)
-    t_first = temp[first][:, None]
-    t_last = temp[last][:, None]
-    j_first = sub[np.arange(r.size), first][:, None].astype(np.float64)
-    j_last = sub[np.arange(r.size), last][:, None].astype(np.float64)
-    hi = np.minimum(j_last + slope * (temp[None, :] - t_last), BIG)
-    lo = np.minimum(j_first + slope * (t_first - temp[None, :]), BIG)
-    sub = np.where(temp[None, :] > t_last, hi, np.where(temp[None, :] < t_first, lo, sub))
-    blk[r] = sub.astype(blk.dtype)
 
 
 def _extend_rows(j, soc, i0, i1, j0, j1, f0, f1, slope) -> None:
