@@ -214,27 +214,25 @@ def sensitivity(
     ours = (out / _MARK).is_file()
     resume_dir(out, ours=ours, overwrite=overwrite,
                holds="is not empty and holds no earlier sensitivity study to resume")  # fmt: skip
-    mark = json.loads((out / _MARK).read_text()) if ours else {"study": path.name, "calls": []}
+    mark: dict[str, Any] = {"study": path.name, "calls": []}
+    if ours:
+        mark.update(json.loads((out / _MARK).read_text()))
+    calls: list[dict[str, Any]] = mark.setdefault("calls", [])
     variants = expand_study(spec, vehicle)
     todo = _missing(spec, variants, out / "runs")
     t0 = time.perf_counter()
     frame = run_study(spec, out, base=vehicle, in_process=in_process, num_cpus=num_cpus,
                       progress=progress, log=log)  # fmt: skip
     if todo:  # the calls that ran something: the study's run time is their sum
-        mark.setdefault("calls", []).append(
-            {
-                "base": vehicle.name,
-                "variants_run": len(todo),
-                "wall_s": round(time.perf_counter() - t0, 1),
-            }
-        )
+        calls.append({"base": vehicle.name, "variants_run": len(todo),
+                      "wall_s": round(time.perf_counter() - t0, 1)})  # fmt: skip
     (out / _MARK).write_text(json.dumps(mark) + "\n")
     table = results_table(out / "runs")
     meta = {"study": path.name, "base": vehicle.name, "config_digest": vehicle.digest,
             "grid": spec.grid, "costs": spec.costs, "horizon_s": spec.horizon_s,
             "missions": spec.missions, "objectives": spec.objectives,
             "variants": len(variants), "runs": len(variants) * len(spec.missions) * len(spec.objectives),
-            "run_time_s": round(sum(c["wall_s"] for c in mark.get("calls", [])
+            "run_time_s": round(sum(float(c["wall_s"]) for c in calls
                                     if c.get("base") == vehicle.name), 1),
             "this_call_s": round(time.perf_counter() - t0, 1),
             "runs_wall_s": round(sum(float(_variant_rows(variant_spec(spec, v), table)
