@@ -147,12 +147,29 @@ def test_the_default_horizon_keeps_t_gen_max_from_a_hot_start(folder, objective)
     assert max(i["t_gen_c"] for i in infos) > 126.0
 
 
+@pytest.mark.parametrize("mission", MUNSON)
+@pytest.mark.parametrize("objective", ["exergy_destruction", "heat_exergy"])
+def test_the_default_controller_ends_in_the_charge_window(folder, mission, objective):
+    """The deficit priced, a surplus not credited, the band narrowing to the window at the
+    mission's end: charge-sustaining on its own (a surplus credited at the genset's best
+    rate ended munson-slope with a fuller pack on exergy destruction, and the deficit's
+    low price with an emptier one on heat exergy; a band wider than the pack lets it
+    empty, test_a_short_horizon_keeps_soc_min_from_an_empty_start)."""
+    pt = Powertrain(objective=objective)
+    path = str(folder / f"{mission}-300.csv")
+    pol = make_mpc("mpc", path, objective, pt=pt)
+    infos = _run(pol, make_env(pt, path))
+    _check_constraints(pt, pol, infos)
+    assert abs(infos[-1]["soc"] - pt.soc_initial) <= pt.soc_final_tolerance + 2e-4
+
+
 def test_a_short_horizon_keeps_soc_min_from_an_empty_start(folder):
     # on heat exergy the battery's charge is worth less than the genset's light-load
-    # running cost: the controller empties the pack down to SOC_min, and no further
+    # running cost: with a charge band wider than the pack, the controller empties it down
+    # to SOC_min, and no further
     pt = Powertrain(objective="heat_exergy")
     path = str(folder / "munson-300.csv")
-    pol = make_mpc("mpc", path, "heat_exergy", pt=pt, horizon_s=10, fine_s=10)
+    pol = make_mpc("mpc", path, "heat_exergy", pt=pt, horizon_s=10, fine_s=10, recovery_w=1e9)
     infos = _run(pol, make_env(pt, path, soc_initial=0.41))
     _check_constraints(pt, pol, infos)
     assert min(i["soc"] for i in infos) < pt.soc_min + 1e-3  # it did bind
@@ -197,6 +214,8 @@ def test_the_noisy_preview_is_seeded_and_grows_with_the_look_ahead(folder, fuel)
     ({"noise": -0.1}, "noise must be a finite number >= 0"),
     ({"noise": float("inf")}, "noise must be a finite number >= 0"),
     ({"noise_at_s": 0}, "noise_at_s must be a positive"),
+    ({"recovery_w": -1.0}, "recovery_w must be a finite power >= 0"),
+    ({"recovery_w": float("nan")}, "recovery_w must be a finite power >= 0"),
 ])  # fmt: skip
 def test_bad_settings_are_refused(fuel, kwargs, match):
     with pytest.raises(PolicyError, match=match):

@@ -12,11 +12,17 @@ met within the horizon on the grid, and the applied control is checked at the tr
 
 Terminal cost J_H(SOC, T_gen), in the objective's SI unit:
 
-- ``mpc``: the charge-sustaining equivalence of :mod:`exms_gym.soc_correction`,
-  κ·Q_batt·∫_{SOC_H}^{SOC_0} OCV dSOC, the price of a SOC deficit at the genset's best rate
-  (the term that judges every policy at the end of a mission: over the mission's last H
-  steps the controller minimizes exactly the SOC-corrected objective). No offline result
-  enters it: an online controller.
+- ``mpc``: the price of a deficit, κ·Q_batt·∫_{SOC_H}^{SOC_0} OCV dSOC at the genset's
+  best rate (the charge-sustaining equivalence of :mod:`exms_gym.soc_correction`), zero
+  for a surplus, plus the offline DP's terminal penalty (the same slope rule) outside a
+  band: the charge that the rest of the mission, t_rest after the horizon's end, can bring
+  back to the window SOC_0 ± tolerance at ``recovery_w`` (|E| ≤ E_tol + recovery_w·t_rest).
+  At the mission's end the band is the window, the offline problem's own terminal
+  condition; before it, the band narrows as the end nears. No offline result enters it:
+  an online controller, and a charge-sustaining one (docs/modelling.md §10.8). A
+  surplus credited at the best rate, as the SOC correction credits it, is worth more than
+  its marginal cost while the genset runs anyway: it made the controller end with a full
+  pack (SOC 0.80 on munson-slope for exergy destruction) and a negative "gap".
 - ``mpc_dp``: the offline DP's cost-to-go J_{k+H}(SOC, T_gen) of the same mission on the
   same grid (:attr:`dp_benchmark.solver.DPSolution.cost_to_go`, solved once). It knows
   the whole mission, so it is not an online result: an upper bound of what the preview
@@ -42,6 +48,7 @@ Parameter | Unit | Default | Source
 ``fine_s`` | s | 10 | ``configs/agents/mpc.yaml``: 1 s stages first
 ``block_s`` | s | 20 | ``configs/agents/mpc.yaml``: then stages of 20 s
 ``block_d_p_batt_w`` | W | 4000 | ``configs/agents/mpc.yaml``: their battery-power step
+``recovery_w`` | W | 2000 | ``configs/agents/mpc.yaml``: the charge band's width (by measurement)
 ``grid`` | - | 0.1 %, 2 °C, 1 kW | ``configs/agents/mpc.yaml``: the quick DP grid
 ``noise`` | - | 0 (perfect) | ``configs/agents/mpc.yaml``
 ``noise_at_s`` | s | 60 | ``configs/agents/mpc.yaml``
@@ -60,6 +67,7 @@ import numpy as np
 from agents.policies.candidates import candidates, command_action, fallback_command
 from agents.policies.horizon import HorizonDP, Plan
 from agents.policies.interface import Policy, PolicyError, PolicyInput
+from dp_benchmark.backward import terminal_slope
 from dp_benchmark.grid import DPGrid
 from dp_benchmark.kernels import BIG
 from exms_gym.actions import is_real
@@ -82,8 +90,8 @@ MPC_CONFIG = config_path("agents", "mpc.yaml")
 MPC_POLICIES = {"mpc": "mpc", "mpc_dp": "mpc_dp (offline DP terminal)"}
 _GRID_KEYS = ("d_soc", "d_temp_c", "d_p_batt_w")
 #: the settings a policy name may carry (``mpc:noise=0.2:horizon_s=60``)
-MPC_SETTINGS = ("horizon_s", "fine_s", "block_s", "block_d_p_batt_w", "noise", "noise_at_s",
-                "seed")  # fmt: skip
+MPC_SETTINGS = ("horizon_s", "fine_s", "block_s", "block_d_p_batt_w", "recovery_w", "noise",
+                "noise_at_s", "seed")  # fmt: skip
 
 
 def parse_mpc_name(name: str) -> tuple[str, dict[str, float]]:
@@ -121,10 +129,11 @@ def _checked_settings(s: dict[str, float], dt_s: float = 1.0) -> None:
             _steps(s[key], dt_s, key)
     for key, low in (("noise", "a finite number >= 0"),
                      ("noise_at_s", "a positive number of seconds"),
-                     ("block_d_p_batt_w", "a positive power (W)")):  # fmt: skip
+                     ("block_d_p_batt_w", "a positive power (W)"),
+                     ("recovery_w", "a finite power >= 0 (W)")):  # fmt: skip
         v = s.get(key)
         bad = v is not None and (not is_real(v) or not math.isfinite(v) or v < 0
-                                 or (v == 0 and key != "noise"))  # fmt: skip
+                                 or (v == 0 and key not in ("noise", "recovery_w")))  # fmt: skip
         if bad:
             raise PolicyError(f"{key} must be {low}, got {v!r}")
     if "seed" in s and (not is_real(s["seed"]) or s["seed"] != int(s["seed"])):
@@ -190,6 +199,9 @@ class MPC(Policy):
             last ending with it (:meth:`~agents.policies.horizon.HorizonDP.schedule`).
         block_s: the length of the coarse stages (one step: every stage one step).
         block_d_p_batt_w: the battery-power step of the coarse stages' controls.
+        recovery_w: the power at which the rest of the mission is taken to bring the
+            charge back to the window: the band of :meth:`terminal` (0: the window at
+            every horizon's end).
         grid: the DP grid of the solves (default: the config's).
         noise: relative standard deviation of the preview at ``noise_at_s`` ahead (0: a
             perfect preview); see the module docstring.
@@ -201,12 +213,13 @@ class MPC(Policy):
     name = "mpc"
 
     def __init__(self, pt: Powertrain, p_req_w, *, horizon_s=None, fine_s=None, block_s=None,
-                 block_d_p_batt_w=None, grid: DPGrid | None = None, noise=None, noise_at_s=None,
+                 block_d_p_batt_w=None, recovery_w=None, grid: DPGrid | None = None, noise=None,
+                 noise_at_s=None,
                  seed: int | None = None, dt_s: float = 1.0,
                  config: str | Path | None = None):  # fmt: skip
         cfg = load_mpc_settings(config)
         given = {"horizon_s": horizon_s, "fine_s": fine_s, "block_s": block_s,
-                 "block_d_p_batt_w": block_d_p_batt_w, "noise": noise,
+                 "block_d_p_batt_w": block_d_p_batt_w, "recovery_w": recovery_w, "noise": noise,
                  "noise_at_s": noise_at_s, "seed": seed}  # fmt: skip
         s = {k: cfg[k] if v is None else v for k, v in given.items()}
         self.pt, self.objective, self.dt_s = pt, pt.objective, float(dt_s)
@@ -216,6 +229,7 @@ class MPC(Policy):
         self.fine = min(_steps(s["fine_s"], self.dt_s, "fine_s"), self.horizon)
         self.block = _steps(s["block_s"], self.dt_s, "block_s")
         self.block_d_p_batt_w = float(s["block_d_p_batt_w"])
+        self.recovery_w = float(s["recovery_w"])
         self.noise, self.noise_at_s = float(s["noise"]), float(s["noise_at_s"])
         self.seed = int(s["seed"])
         self.grid = cfg["grid"] if grid is None else grid
@@ -229,8 +243,10 @@ class MPC(Policy):
 
         corr = SocCorrection.from_powertrain(pt)
         j = np.full(soc.size + 2, BIG, np.float32)
-        j[: soc.size] = corr.cost(soc, pt.soc_initial)
+        # a deficit priced at the genset's best rate; a surplus worth nothing (see terminal)
+        j[: soc.size] = np.maximum(corr.cost(soc, pt.soc_initial), 0.0)
         self._equivalence = j
+        self._band(corr, soc)
         self.p_serve_max_w = float(pt.p_gen_max_w + np.max(pt.battery_power_limits_w(soc)[1]))
         self.reset()
 
@@ -242,9 +258,33 @@ class MPC(Policy):
                             "fallbacks": 0, "evaluations": 0}  # fmt: skip
 
     # -- the terminal cost and the preview ------------------------------------------------
+    def _band(self, corr, soc: np.ndarray) -> None:
+        """The band the horizon's end must keep to (see :meth:`terminal`): the energy
+        E(SOC) = Q_batt ∫_SOC^{SOC_0} OCV dSOC on the grid, the window's own energy and the
+        slope of the offline DP's terminal penalty (the same rule), per joule."""
+        from dp_benchmark.solver import TERMINAL_STAGES
+
+        pt = self.pt
+        tol = max(float(pt.soc_final_tolerance), float(soc[1] - soc[0]))
+        slope = terminal_slope(self.dp.cost_rate_bound * self.dt_s, tol, TERMINAL_STAGES)
+        s0 = pt.soc_initial
+        self._energy = np.abs(corr.energy_j(soc, s0))
+        e_tol = corr.energy_j(
+            np.array([s0 - pt.soc_final_tolerance, s0 + pt.soc_final_tolerance]), s0
+        )
+        self._e_tol = float(np.max(np.abs(e_tol)))
+        self._slope_e = slope * tol / max(self._e_tol, float(np.abs(corr.energy_j(s0 + tol, s0))))
+
     def terminal(self, k: int, n: int, c: int, d: int) -> np.ndarray:
-        """J at the horizon's end (stage k + n) over the T columns [c, d)."""
-        return np.repeat(self._equivalence[:, None], d - c, axis=1)
+        """J at the horizon's end (stage k + n) over the T columns [c, d): the equivalence,
+        plus the offline DP's terminal penalty outside the band of charge the rest of the
+        mission can still bring back to the window at ``recovery_w`` (at the mission's
+        end, the window SOC_0 ± tolerance itself)."""
+        t_rest = (self.p_req_w.size - k - n) * self.dt_s
+        allow = self._e_tol + self.recovery_w * t_rest
+        j = self._equivalence.copy()
+        j[: self._energy.size] += self._slope_e * np.maximum(self._energy - allow, 0.0)
+        return np.repeat(j[:, None], d - c, axis=1)
 
     def preview(self, k: int, n: int) -> np.ndarray:
         """The demand of steps k..k+n−1 as seen at step k (the present one exact)."""
@@ -302,9 +342,9 @@ class MPC(Policy):
         g = self.grid
         return {**super().describe(), "horizon_s": self.horizon_s,
                 "fine_s": self.fine * self.dt_s, "block_s": self.block * self.dt_s,
-                "block_d_p_batt_w": self.block_d_p_batt_w,
+                "block_d_p_batt_w": self.block_d_p_batt_w, "recovery_w": self.recovery_w,
                 "noise": self.noise,
-                "noise_at_s": self.noise_at_s, "seed": self.seed, "terminal": "soc_correction",
+                "noise_at_s": self.noise_at_s, "seed": self.seed, "terminal": "deficit price and charge band",
                 "online": True, "grid": {k: getattr(g, k) for k in _GRID_KEYS}}  # fmt: skip
 
 
