@@ -143,7 +143,8 @@ def publish_reference_errors(table: pd.DataFrame, reference_grid: str | Path = "
                              file: Path | None = None) -> Path:  # fmt: skip
     """Store the error of ``reference_grid`` (the table's rows of that grid's name) against
     the ``paper`` grid, per (mission, objective), with the digests of the vehicle, the
-    model and the grid's values it was measured on."""
+    model and the grid's values it was measured on, in ``file``; the whole table beside it
+    (``convergence.csv``, for the report). Returns ``file``."""
     from dp_benchmark.source import source_digest
     from exms_gym.config import load_vehicle_config
     from exms_gym.maps import model_version
@@ -162,4 +163,5 @@ def publish_reference_errors(table: pd.DataFrame, reference_grid: str | Path = "
             "dp_source": source_digest(), "grid": reference_errors.grid_key(reference_grid),
             "errors": errors}  # fmt: skip
     atomic_write(file, lambda f: f.write_text(json.dumps(data, indent=1) + "\n"))
+    _write_table(file.with_name(reference_errors.CONVERGENCE_TABLE.name), table)
     return file

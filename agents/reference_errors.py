@@ -3,6 +3,8 @@
 ``exms dp convergence --publish`` (:mod:`agents.convergence`) measures it per mission and
 objective and stores it, with the digests of the vehicle and model it was measured on,
 in ``agents/data/reference_error.json``; ``exms evaluate`` prints it beside each gap.
+The whole table it came from (quick, reference and paper grid, with solve times) is kept
+beside it, ``agents/data/convergence.csv``, for the ``exms reproduce`` report.
 """
 
 from __future__ import annotations
@@ -12,9 +14,20 @@ from pathlib import Path
 
 from exms_gym.config import shipped_path
 
-__all__ = ["REFERENCE_ERRORS", "grid_key", "reference_error"]
+__all__ = ["CONVERGENCE_TABLE", "REFERENCE_ERRORS", "grid_key", "measured_on", "reference_error"]
 
 REFERENCE_ERRORS = shipped_path("agents", "data", "reference_error.json")
+CONVERGENCE_TABLE = shipped_path("agents", "data", "convergence.csv")
+
+
+def measured_on(file: Path | None = None) -> dict[str, str] | None:
+    """The digests the stored errors were measured on (vehicle configuration, model
+    version, DP source, grid), or ``None`` where nothing is stored."""
+    file = REFERENCE_ERRORS if file is None else file
+    if not file.is_file():
+        return None
+    data = json.loads(file.read_text())
+    return {k: str(data.get(k)) for k in ("config_digest", "model_version", "dp_source", "grid")}
 
 
 def grid_key(grid: str | Path) -> str:
@@ -41,8 +54,8 @@ def reference_error(mission: str, objective: str, cfg_digest: str, grid: str | P
     if not file.is_file():
         return None
     data = json.loads(file.read_text())
-    measured_on = (data.get("config_digest"), data.get("model_version"), data.get("grid"))
-    if measured_on != (cfg_digest, model_version(), grid_key(grid)):
+    key = (data.get("config_digest"), data.get("model_version"), data.get("grid"))
+    if key != (cfg_digest, model_version(), grid_key(grid)):
         return None
     for e in data.get("errors", []):
         if (e["mission"], e["objective"]) == (mission, objective):

@@ -100,3 +100,31 @@ def test_bad_inputs_are_refused_before_any_solve(tmp_path, kwargs, match):
     with pytest.raises(InputError, match=match):
         convergence(tmp_path / "out", **kwargs)
     assert not (tmp_path / "out").exists()
+
+
+def test_the_report_shows_the_kept_table_and_says_when_it_is_of_another_model(
+    run, grids, tmp_path, html_tables
+):
+    from agents.reports.convergence import REFRESH_COMMAND, convergence_section
+    from exms_gym.maps import model_version
+
+    _, table, _ = run
+    file = publish_reference_errors(table, grids[0], tmp_path / "reference_error.json")
+    kept = file.with_name("convergence.csv")
+    assert kept.is_file()
+    digest = load_vehicle_config().digest()
+    parts = convergence_section(digest, model_version(), table_file=kept, errors_file=file)
+    page = "".join(parts)
+    assert "Measured on this vehicle configuration" in page and "another model" not in page
+    (rows,) = html_tables(page)
+    assert len(rows) == 2  # munson: fuel, heat exergy
+    fuel = next(r for r in rows if r["objective"] == "fuel")
+    got = table[(table.objective == "fuel") & (table.grid == "reference")].iloc[0]
+    assert float(fuel["reference error [%]"]) == pytest.approx(got.error_pct, abs=5e-4)
+    assert float(fuel["paper error [%]"]) == 0.0
+    stale = "".join(convergence_section("another-vehicle", model_version(), table_file=kept,
+                                        errors_file=file))  # fmt: skip
+    assert "Measured on another model" in stale and REFRESH_COMMAND in stale
+    missing = "".join(convergence_section(digest, model_version(), table_file=kept,
+                                          errors_file=tmp_path / "none.json"))  # fmt: skip
+    assert "No convergence table is kept" in missing

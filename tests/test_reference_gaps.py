@@ -1,0 +1,48 @@
+"""Against the reference grid, no online policy beats the DP by more than the reference's
+own error: a gap below −(the reference grid's measured error against the paper grid) would
+say that the reference, not the policy, is off (docs/modelling.md §9.2).
+
+Every online policy of the bench on every Munson mission and objective, as
+``exms evaluate`` runs them by default (the reference grid, its DP solved once into the
+test session's cache). The stored error (``agents/data/reference_error.json``) must be of
+this model: a change of the physics re-measures it with ``exms dp convergence --publish``.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from agents.evaluate import evaluate
+from agents.reference_errors import reference_error
+from exms_gym.config import load_vehicle_config
+from exms_gym.objectives import OBJECTIVES
+
+MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
+#: every online policy of the bench (mpc_dp takes the offline DP's cost-to-go: not online)
+ONLINE = ("thermostat", "power_follower", "ecms", "aecms", "mpc", "ppo", "sac")
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference-gaps")
+    return evaluate(["dp", *ONLINE], list(MUNSON), list(OBJECTIVES), out, grid="reference",
+                    figures=False, progress=False)  # fmt: skip
+
+
+@pytest.mark.parametrize("objective", OBJECTIVES)
+@pytest.mark.parametrize("mission", MUNSON)
+def test_no_online_policy_beats_the_reference_by_more_than_its_error(results, mission, objective):
+    err = reference_error(mission, objective, load_vehicle_config().digest(), "reference")
+    assert err is not None, (
+        f"no stored reference-grid error for {mission}/{objective} on this model: run "
+        "exms dp convergence --out runs/convergence --publish"
+    )
+    cell = results[(results.mission == mission) & (results.objective == objective)]
+    assert set(cell.policy) == {"dp", *ONLINE}
+    assert (cell.dp_reference_error_pct == err).all()
+    below = cell[(cell.policy != "dp") & (cell.gap_to_dp_pct < -err)]
+    assert below.empty, [
+        f"{r.policy}: gap {r.gap_to_dp_pct:+.3f} % < -{err:.3f} % (SOC_f {r.soc_final:.3f}, "
+        f"{r.infeasible_steps} infeasible steps)"
+        for r in below.itertuples()
+    ]
