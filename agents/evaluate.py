@@ -306,8 +306,9 @@ def evaluate(
     vehicle: Any = None,
 ):
     """Run every policy on every mission and objective of ``vehicle`` (a profile name, a
-    vehicle file or a ``Vehicle``; default ``m_atv``); write results.csv, trajectories,
-    figures and report.html into ``out``. Returns the results as a DataFrame, whose
+    vehicle file or a ``Vehicle``; default ``m_atv``); write results.csv, leaderboard.csv
+    (:func:`agents.reports.leaderboard.leaderboard`), trajectories, figures and report.html
+    into ``out``. Returns the results as a DataFrame, whose
     ``attrs["notes"]`` is ``notes.json`` (with ``dp_failed``: the DP references the DP
     found infeasible, their gaps left NaN).
 
@@ -319,6 +320,7 @@ def evaluate(
 
     from agents.policies.user import is_user_policy
     from agents.reference_errors import reference_error
+    from agents.reports.leaderboard import leaderboard
     from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
@@ -329,6 +331,7 @@ def evaluate(
     rows: list[dict] = []
     notes: dict[str, Any] = {"grid": grid, "tuned": {}, **v.record()}
     trajs: dict[tuple[str, str], list[Trajectory]] = {}
+    offline: list[str] = []  # the policies whose describe() says they are not online
     for objective in objectives:
         pt = Powertrain(v.cfg, objective=objective)
         corr = SocCorrection.from_powertrain(pt)
@@ -370,6 +373,8 @@ def evaluate(
                 j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
                 rows.append(result_row(tr, j, dp_j, ref_err))
                 runs.append(tr)
+                if pol.describe().get("online", True) is False and tr.policy not in offline:
+                    offline.append(tr.policy)
                 if tuned:
                     notes["tuned"][f"{name}/{objective}/{pol.name}"] = tuned
                 if progress:
@@ -379,9 +384,12 @@ def evaluate(
                 _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", runs)
     for row in rows:
         row.update(v.record())
+    if offline:
+        notes["offline"] = offline
     df = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
     df.attrs["notes"] = notes
     df.to_csv(out / "results.csv", index=False)
+    leaderboard(df, offline).to_csv(out / "leaderboard.csv", index=False)
     (out / "notes.json").write_text(json.dumps(notes, indent=2))
     if figures:
         from agents.reports.evaluation import write_report

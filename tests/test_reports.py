@@ -96,7 +96,9 @@ def _results():
         {"mission": ["m"] * 3, "objective": ["fuel"] * 3, "policy": ["dp", "ecms", "rule"],
          "objective_value_soc_corrected": [2.0, 2.1, 2.3], "gap_to_dp_pct": [0.0, 5.0, 15.0],
          "infeasible_steps": [0, 0, 2], "soc_final": [0.6, 0.59, 0.62],
-         "fuel_kg": [2.0, 2.1, 2.3], "wall_time_s": [1.0, 0.5, 0.1]}
+         "fuel_kg": [2.0, 2.1, 2.3], "wall_time_s": [1.0, 0.5, 0.1],
+         "dp_reference_error_pct": [0.1] * 3, "charge_sustaining": [True] * 3,
+         "ms_per_step": [0.5, 0.1, 0.01]}
     )  # fmt: skip
 
 
@@ -107,7 +109,8 @@ def test_evaluation_report_shows_its_results_and_notes(tmp_path, html_tables):
     notes = {"grid": "quick", "failed": {"m/fuel/x": "no <model>"}, "tuned": {"m/fuel/ecms": 2}}
     page = write_report(tmp_path, df, {}, notes)
     text = page.read_text()
-    (rows,) = html_tables(text)
+    board, rows = html_tables(text)  # the leaderboard first, then every run
+    assert [r["policy"] for r in board] == ["★ ecms", "rule"]
     assert [float(r["gap_to_dp_pct"]) for r in rows] == [0.0, 5.0, 15.0]
     assert [r["policy"] for r in rows] == ["dp", "ecms", "rule"]
     assert (tmp_path / "figures" / "gaps.png").is_file() and 'src="figures/gaps.png"' in text

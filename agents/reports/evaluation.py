@@ -1,8 +1,10 @@
 """Figures and ``report.html`` of an evaluation (:func:`agents.evaluate.evaluate`).
 
-One figure per mission and objective, four panels sharing the time axis: the genset's
-power (every policy over the DP's), SOC, T_gen and the cumulative running cost
-(kg or MJ); and a bar chart of the SOC-corrected gaps to the DP.
+The leaderboard first (:mod:`agents.reports.leaderboard`: the runs ranked within each
+mission and objective, the best online policy marked); one figure per mission and
+objective, four panels sharing the time axis: the genset's power (every policy over the
+DP's), SOC, T_gen and the cumulative running cost (kg or MJ); and a bar chart of the
+SOC-corrected gaps to the DP.
 
 The report takes everything it shows as arguments: the results table, the trajectories
 and the notes of the evaluation.
@@ -16,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from agents.reports import html
+from agents.reports.leaderboard import RANKING_RULE, leaderboard, leaderboard_html
+from agents.reports.paper import gap_color
 from agents.reports.plotting import pyplot, save
 from exms_gym.objectives import report_unit
 
@@ -93,8 +97,8 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
         out: the evaluation's folder (figures go into ``out/figures``).
         df: the results table, one row per run (``results.csv``).
         trajs: the trajectories of each (mission, objective), DP first where solved.
-        notes: ``grid``, and optionally ``dp_failed``, ``failed`` and ``tuned``
-            (``notes.json``).
+        notes: ``grid``, and optionally ``dp_failed``, ``failed``, ``tuned`` and
+            ``offline`` (the policies that are not online results; ``notes.json``).
     """
     out = Path(out)
     figs = out / "figures"
@@ -109,6 +113,9 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
         "<h1>Online policies against the DP optimum</h1>",
         f"<p>DP reference grid: <code>{html.escape(notes.get('grid'))}</code>.</p>",
         f"<h2>Method</h2><p>{html.escape(METHOD)}</p>",
+        "<h2>Leaderboard</h2>",
+        f"<p>{html.escape(RANKING_RULE)}</p>",
+        leaderboard_html(leaderboard(df, notes.get("offline", ())), gap_color),
         "<h2>Results</h2>",
         html.table(df),
     ]

@@ -22,6 +22,7 @@ import pandas as pd
 from agents.reports import html
 from agents.reports.dp import machine_text
 from agents.reports.findings import finding_details, findings_table
+from agents.reports.leaderboard import RANKING_RULE, leaderboard, leaderboard_html
 from agents.reports.plotting import STRATEGY_LABEL
 from exms_gym.objectives import OBJECTIVES, report_unit
 
@@ -390,6 +391,9 @@ def _evaluation_section(evaluation: pd.DataFrame) -> list[str]:
         "<i>infeasible steps</i> left the model's limits at those steps (the environment "
         "applied the least-violating command), which the DP never does, so its gap is not "
         "like for like.</p>",
+        "<h3>Leaderboard</h3>",
+        f"<p>{html.escape(RANKING_RULE)}</p>",
+        leaderboard_html(leaderboard(evaluation), gap_color),
     ]
     for obj, (columns, rows) in gap_matrices(evaluation).items():
         body.append(f"<h3>{html.escape(STRATEGY_LABEL.get(obj, obj))}: gap to the DP</h3>")
