@@ -319,6 +319,7 @@ def _evaluate(out, vehicle, cfg, grid, missions, mission_files, horizon_s, retra
     With ``retrain`` the PPO and SAC policies are trained anew (into ``policies/``) with the
     shipped hyperparameters and evaluated in place of the shipped ones."""
     from agents.evaluate import BUILTIN_POLICIES, evaluate
+    from agents.reports.leaderboard import leaderboard
 
     folder = out / "evaluate"
     stamp = make_stamp(cfg.digest(), part="evaluate", grid=grid, horizon=horizon_s,
@@ -359,6 +360,7 @@ def _evaluate(out, vehicle, cfg, grid, missions, mission_files, horizon_s, retra
         )
     df = pd.concat(rows, ignore_index=True)
     df.to_csv(folder / "results.csv", index=False)
+    leaderboard(df).to_csv(folder / "leaderboard.csv", index=False)
     mark(folder, stamp)
     log(f"evaluate: {len(df)} runs in {time.perf_counter() - t:.0f} s")
     return df

@@ -123,6 +123,13 @@ def test_the_evaluation_tables_follow_their_data(report, html_tables):
     results = pd.read_csv(out / "evaluate" / "results.csv")
     rows = _table_with(tables, "gap to DP [%]")
     assert len(rows) == len(results)
+    # the leaderboard beside the results: every run but the DP's, each with its own gap
+    board = pd.read_csv(out / "evaluate" / "leaderboard.csv")
+    assert len(board) == int((results.policy != "dp").sum())
+    key = ["mission", "objective", "policy"]
+    both = board.merge(results, on=key, suffixes=("", "_run"))
+    assert len(both) == len(board)
+    assert ((both.gap_to_dp_pct - both.gap_to_dp_pct_run).abs().fillna(0.0) < 1e-12).all()
     for row, (_, res) in zip(rows, results.iterrows(), strict=True):
         assert (row["mission"], row["objective"], row["policy"]) == (
             res.mission, res.objective, res.policy)  # fmt: skip
