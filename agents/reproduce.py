@@ -12,7 +12,9 @@ vehicle config's hash, model code version, package version, grid, horizon) is un
 5. ``evaluate/``  the online policies against the DP optimum, where available;
 6. ``findings.json``  the paper's findings against ours, one row per (profile, mission,
    finding) (:mod:`agents.reports.findings`);
-7. ``index.html`` ties them together, the findings first (:mod:`agents.reports.paper`).
+7. ``index.html`` ties them together, the findings first (:mod:`agents.reports.paper`),
+   and shows each profile's sensitivity study kept in the repository
+   (:mod:`agents.reports.kept_study`; the study is too long to run here).
 
 Parts 1–3 and the findings run once per vehicle profile: the first profile's in ``out``,
 each other's in ``out/profiles/<name>/``; the fronts and the evaluation are the first
@@ -116,9 +118,11 @@ def reproduce(
             writable, or holding something other than an earlier reproduction (unless
             ``overwrite``).
     """
-    from agents.reports.findings import write_findings
+    from agents.reports.findings import evaluable, write_findings
+    from agents.reports.kept_study import KEPT_STUDIES, KeptStudy
     from agents.reports.paper import write_index
     from dp_benchmark.results import machine_name
+    from exms_gym.maps import model_version
 
     profiles = tuple(profiles)
     out = _own_folder(Path(out), grid, horizon_s, missions, overwrite, profiles)
@@ -136,11 +140,16 @@ def reproduce(
     evaluation = _evaluate(out, profiles[0], cfg, grid, missions, mission_files, horizon_s,
                            retrain, log)  # fmt: skip
     write_findings(out / "findings.json", rows)
+    studies = [KeptStudy(p, KEPT_STUDIES / Path(p).name, load_profile(p)[0].digest(),
+                         model_version()) for p in profiles]  # fmt: skip
     page = write_index(out, grid=grid, horizon_s=horizon_s, profiles=results, found=rows,
                        evaluation=evaluation, machine=machine_name(),
-                       wall_s=time.perf_counter() - t_all, fronts=fronts)  # fmt: skip
+                       wall_s=time.perf_counter() - t_all, fronts=fronts,
+                       studies=studies)  # fmt: skip
     met = sum(r["verdict"] for r in rows)
-    log(f"findings: {met} of {len(rows)} met ({out / 'findings.json'})")
+    lost = sum(not evaluable(r) for r in rows)
+    unmet = f", {lost} not evaluable" if lost else ""
+    log(f"findings: {met} of {len(rows)} met{unmet} ({out / 'findings.json'})")
     log(f"report: {page} ({time.perf_counter() - t_all:.0f} s in all)")
     return page
 

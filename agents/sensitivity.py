@@ -70,11 +70,8 @@ def variant_findings(
                              f"row from {runs / 'results.csv'} to run it again")  # fmt: skip
         traj = pd.read_csv(file)
         summ = dict(row)
-        if study.costs == "poly" and maps is not None:
-            try:
-                summ["poly"] = poly_totals(traj, maps, key[1])
-            except RuntimeError:  # a quantity's fit along this line is not positive
-                pass  # its polynomial-evaluated findings are not measured
+        if study.costs == "poly" and maps is not None:  # NaN where a fit gives no total
+            summ["poly"] = poly_totals(traj, maps, key[1])
         summaries[key] = summ
         trajectories[key] = traj
     lines = map_findings(maps) if maps is not None else []
@@ -159,7 +156,8 @@ def findings_frame(
     the criterion (``op``, ``target``), our value (``metric_value``) and the ``verdict``.
 
     A finding of the base that a variant cannot measure (the DP refused a strategy it
-    needs) is a row of that variant all the same, with no value (``measured`` false): it
+    needs), or measures without a value (a total the polynomial fit cannot give), is a
+    row of that variant all the same, with no value (``measured`` false): it
     meets no criterion, so its verdict is false.
     """
     from agents.reports.findings import holds
@@ -173,8 +171,9 @@ def findings_frame(
         mine = {(f.finding, f.mission): f for f in found[v.name]}
         lost = [f for f in found[first] if (f.finding, f.mission) not in mine]
         for f in [*found[v.name], *lost]:
-            c, measured = f.claim, (f.finding, f.mission) in mine
-            value = f.value if measured else None
+            c = f.claim
+            value = f.value if (f.finding, f.mission) in mine else None
+            measured = value is not None
             rows.append({"variant": v.name, "parameter": v.parameter,
                          "label": p.label if p is not None else "", "value": v.value,
                          "base_value": base_value, "finding": f.finding, "mission": f.mission,
@@ -205,6 +204,7 @@ def sensitivity(
     """
     from agents.inputs import check_out_dir, checked_vehicle, resume_dir
     from agents.reports.sensitivity import heat_curves, variant_table, write_sensitivity
+    from exms_gym.maps import model_version
 
     path = Path(study) if study is not None else DEFAULT_STUDY
     vehicle = checked_vehicle(vehicle)
@@ -229,6 +229,7 @@ def sensitivity(
     (out / _MARK).write_text(json.dumps(mark) + "\n")
     table = results_table(out / "runs")
     meta = {"study": path.name, "base": vehicle.name, "config_digest": vehicle.digest,
+            "model_version": model_version(),
             "grid": spec.grid, "costs": spec.costs, "horizon_s": spec.horizon_s,
             "missions": spec.missions, "objectives": spec.objectives,
             "variants": len(variants), "runs": len(variants) * len(spec.missions) * len(spec.objectives),

@@ -1,5 +1,7 @@
 import copy
+import html
 import json
+import math
 import re
 from pathlib import Path
 from types import SimpleNamespace
@@ -254,3 +256,92 @@ def test_the_readme_names_every_disagreement_and_only_those():
         for m in missions:
             said = re.search(rf"(?<![\w-]){re.escape(m)}(?![\w-])", named[fid])
             assert said, f"{fid}: the README does not say it fails on {m}"
+
+
+def _maps_with_a_negative_fit(line="fuel", quantity="exergy_destruction"):
+    """Genset maps by hand: every running cost 1 + P_gen/10 kW along every line (its
+    degree-1 fit exact), but ``quantity`` along the line of ``line``, whose least-squares
+    line goes below zero at low power."""
+    from exms_gym.maps import fit_costs
+    from exms_gym.objectives import COST_COLUMN, OBJECTIVES
+
+    p = np.array([0.0, 10e3, 20e3, 30e3])
+    good = np.tile(1.0 + p / 10e3, (2, 1))
+    bad = np.tile([1e-3, 1e-3, 1e-3, 10.0], (2, 1))
+    with pytest.raises(RuntimeError, match="not positive"):
+        fit_costs(p, bad, 1, 1.0)  # the fit the totals would read
+    fits = {o: fit_costs(p, good, 1, 1.0) for o in OBJECTIVES}
+    lines = {o: {COST_COLUMN[q]: bad if (o, q) == (line, quantity) else good for q in OBJECTIVES}
+             for o in OBJECTIVES}  # fmt: skip
+    return SimpleNamespace(p_gen_w=p, node_temp_c=np.array([25.0, 45.0]), p_gen_min_w=0.0,
+                           p_gen_max_w=30e3, fits=fits, line=lines.__getitem__)  # fmt: skip
+
+
+def _poly_summaries(maps):
+    """The summaries of :func:`_summaries` with their polynomial totals along ``maps``."""
+    from agents.reports.totals import poly_totals
+
+    traj = pd.DataFrame({"p_gen_w": [0.0, 15e3, 30e3], "t_gen_c": [25.0, 35.0, 45.0]})
+    s = _summaries()
+    for (_, obj), summ in s.items():
+        summ["poly"] = poly_totals(traj, maps, obj)
+    return s
+
+
+def test_a_polynomial_total_the_fit_cannot_give_is_nan_and_its_finding_not_evaluable():
+    from agents.reports.findings import NOT_EVALUABLE_TEXT, evaluable
+    from agents.reports.totals import NOT_EVALUABLE
+    from exms_gym.objectives import report_unit
+
+    s = _poly_summaries(_maps_with_a_negative_fit())
+    ems = s[("munson-slope", "fuel")]["poly"]
+    # no exception: the destruction total along the EMS line is NaN, the others are read
+    assert math.isnan(ems["exergy_destruction_mj"])
+    rate_sum = 1.0 + 2.5 + 4.0  # 1 + P_gen/10 kW at the trajectory's three powers
+    assert ems["fuel_kg"] == pytest.approx(rate_sum * report_unit("fuel")[1])
+    assert all(math.isfinite(v) for v in s[("munson-slope", "exergy_destruction")]["poly"].values())
+    rows = {r["finding"]: r for r in _rows(findings(s, {}))}
+    lost = rows["exms1_vs_ems_destruction_poly"]
+    assert lost["value"] is None and not evaluable(lost) and lost["verdict"] is False
+    assert "not evaluable" in lost["detail"] and "EMS" in lost["detail"]
+    assert NOT_EVALUABLE in lost["detail"]
+    # the other polynomial finding is read as usual (equal fuel along both lines: 0 %)
+    assert rows["exms1_vs_ems_fuel_poly"]["value"] == pytest.approx(0.0)
+    assert evaluable(rows["exms1_vs_ems_fuel_poly"])
+    assert all(evaluable(r) for f, r in rows.items() if f != "exms1_vs_ems_destruction_poly")
+    # the table shows it neither met nor not met
+    table = findings_table(list(rows.values())).set_index("finding")
+    assert table.loc["exms1_vs_ems_destruction_poly", "m_atv"] == NOT_EVALUABLE_TEXT
+    assert table.loc["exms1_vs_ems_fuel_poly", "m_atv"].endswith("✓")
+
+
+def test_the_report_shows_a_total_the_fit_cannot_give_as_a_dash_with_why(tmp_path, html_tables):
+    from agents.reports.paper import EVALUATION_COLUMNS, ProfileResults, write_index
+    from agents.reports.totals import NOT_EVALUABLE
+
+    s = _poly_summaries(_maps_with_a_negative_fit())
+    for summ in s.values():
+        summ.update(objective="fuel", costs="poly", soc_final=0.6, grid={}, solve_time_s=1.0)
+    for (_, obj), summ in s.items():
+        summ["objective"] = obj
+    found = _rows(findings(s, {}))
+    pr = ProfileResults(name="m_atv", folder=tmp_path, vehicle=pd.DataFrame(), mission_stats={},
+                        fits={}, summaries=s)  # fmt: skip
+    page = write_index(tmp_path, grid="quick", horizon_s=None, profiles=[pr], found=found,
+                       evaluation=pd.DataFrame(columns=list(EVALUATION_COLUMNS)),
+                       machine={"cpu": "cpu", "cores": 2}, wall_s=1.0)  # fmt: skip
+    text = page.read_text(encoding="utf-8")
+    tables = html_tables(text)
+    poly = next(t for t in tables if t and list(t[0]) == ["mission", "strategy", "fuel [kg]",
+                                                          "|X_dest,genset| [MJ]",
+                                                          "|X_heat,genset| [MJ]"])  # fmt: skip
+    ems = next(r for r in poly if r["strategy"] == "EMS")
+    assert ems["|X_dest,genset| [MJ]"] == "—" and ems["fuel [kg]"] != "—"
+    assert f"—: not evaluable, {NOT_EVALUABLE}" in html.unescape(text)
+    # the finding: neither ✓ nor ✗, its note saying why; the summary counts it apart
+    summary = next(t for t in tables if t and "finding" in t[0] and "paper" in t[0])
+    cell = next(r["m_atv"] for r in summary if "destroys less" in r["finding"]
+                and r["mission"] == "munson-slope" and r["m_atv"].startswith("not evaluable"))  # fmt: skip
+    assert "✓" not in cell and "✗" not in cell and "not a number" in cell
+    met = sum(r["verdict"] for r in found)
+    assert f"({met} of {len(found)} met; 1 not evaluable, why in its note)" in html.unescape(text)

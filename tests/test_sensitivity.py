@@ -5,7 +5,9 @@ runs nothing twice."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -340,3 +342,130 @@ def test_the_kept_studies_say_what_the_readme_says(profile):
     flips = pd.read_csv(folder / "flips.csv")
     t_gen = flips[flips["finding"] == "t_gen_below_40"]
     assert "c_gen" in set(t_gen["parameter"])
+
+
+KEPT = Path(__file__).resolve().parents[1] / "docs" / "results" / "sensitivity"
+
+
+@pytest.mark.parametrize("profile", ["m_atv", "m_atv-paper"])
+def test_a_kept_study_reads_back_as_the_study_wrote_it(profile):
+    from agents.reports.kept_study import read_findings_csv
+
+    frame = read_findings_csv(KEPT / profile / "findings.csv")
+    assert (frame.loc[frame["variant"] == "base", "parameter"] == "").all()
+    assert frame["verdict"].dtype == bool and frame["measured"].dtype == bool
+    # the flips of the frame read back are the kept ones, crossing for crossing
+    flips = flip_table(tornado_table(frame))
+    kept = pd.read_csv(KEPT / profile / "flips.csv")
+    key = ["parameter", "finding", "mission"]
+    assert flips[key].astype(str).values.tolist() == kept[key].astype(str).values.tolist()
+    assert list(flips["verdict"]) == list(kept["verdict"])
+    assert np.allclose(flips["crossing"].astype(float), kept["crossing"].astype(float),
+                       equal_nan=True)  # fmt: skip
+
+
+def _write_index(out, studies):
+    from agents.reports.paper import EVALUATION_COLUMNS, ProfileResults, write_index
+
+    first = ProfileResults(name="m_atv", folder=out, vehicle=pd.DataFrame(), mission_stats={},
+                           fits={}, summaries={})  # fmt: skip
+    page = write_index(out, grid="quick", horizon_s=None, profiles=[first], found=[],
+                       evaluation=pd.DataFrame(columns=list(EVALUATION_COLUMNS)),
+                       machine={"cpu": "cpu", "cores": 2}, wall_s=1.0,
+                       studies=studies)  # fmt: skip
+    return page.read_text(encoding="utf-8")
+
+
+def _kept_copy(tmp_path, profile, **meta):
+    """A copy of the kept study of ``profile``, its ``sensitivity.json`` updated by ``meta``."""
+    import shutil
+
+    folder = tmp_path / "kept" / profile
+    shutil.copytree(KEPT / profile, folder)
+    data = json.loads((folder / "sensitivity.json").read_text())
+    (folder / "sensitivity.json").write_text(json.dumps({**data, **meta}))
+    return folder, data
+
+
+def test_the_report_shows_the_kept_study_with_its_charts_in_its_own_folder(tmp_path, html_tables):
+    import re
+
+    from agents.reports.kept_study import KeptStudy, read_findings_csv
+
+    folder, meta = _kept_copy(tmp_path, "m_atv")
+    out = tmp_path / "report"
+    study = KeptStudy("m_atv", folder, meta["config_digest"], "model-now")
+    text = _write_index(out, [study])
+    assert "<h2>Sensitivity of the findings: m_atv</h2>" in text
+    # it says it cannot tell the model code's version the study ran on (none recorded)
+    assert "not the model code&#x27;s version" in text and "of another model" not in text
+    tables = html_tables(text)
+    summary = next(t for t in tables if t and list(t[0]) == ["parameter", "flips"])
+    kept = pd.read_csv(folder / "flip_summary.csv")
+    assert [r["parameter"] for r in summary] == list(kept["parameter"])
+    flips = next(t for t in tables if t and "crossing" in t[0])
+    assert len(flips) == len(pd.read_csv(folder / "flips.csv"))
+    expl = next(t for t in tables if t and "evidence" in t[0])
+    assert len(expl) == len(json.loads((folder / "explanations.json").read_text()))
+    # a tornado chart per finding with a numeric metric, every one a file in the report
+    frame = read_findings_csv(folder / "findings.csv")
+    numeric = {f for f, v in zip(frame["finding"], frame["metric_value"], strict=True)
+               if isinstance(v, float)}  # fmt: skip
+    srcs = re.findall(r'<img src="([^"]+)"', text)
+    charts = [s for s in srcs if "tornado_" in s]
+    assert {s.rsplit("tornado_", 1)[1][:-4] for s in charts} == numeric
+    for src in charts:
+        path = (out / src).resolve()
+        assert path.is_file() and path.is_relative_to(out.resolve()), src
+    assert "exms1_solved" not in numeric and len(charts) == len(numeric)
+    # recording the model code it ran on, the same as the report's, takes the caveat away
+    (folder / "sensitivity.json").write_text(json.dumps({**meta, "model_version": "model-now"}))
+    again = _write_index(out, [study])
+    assert "not the model code&#x27;s version" not in again
+    assert "<h2>Sensitivity of the findings: m_atv</h2>" in again
+
+
+@pytest.mark.parametrize("changed", [{"config_digest": "0123456789abcdef"},
+                                     {"model_version": "older-model"}])  # fmt: skip
+def test_a_kept_study_of_another_model_is_not_shown_as_current(tmp_path, html_tables, changed):
+    from agents.reports.kept_study import KeptStudy
+
+    folder, meta = _kept_copy(tmp_path, "m_atv-paper", **changed)
+    out = tmp_path / "report"
+    (out / "sensitivity" / "m_atv-paper").mkdir(parents=True)  # an earlier run's copy
+    study = KeptStudy("m_atv-paper", folder, meta["config_digest"], "model-now")
+    text = _write_index(out, [study])
+    section = text.split("<h2>Sensitivity of the findings: m_atv-paper</h2>")[1]
+    assert "The kept study is of another model" in section
+    assert next(iter(changed.values())) in section
+    assert "exms sensitivity --out" in section and "--vehicle m_atv-paper" in section
+    # none of its numbers: no table of flips, no chart, and no copy left in the report
+    assert not any(t and ("flips" in t[0] or "crossing" in t[0]) for t in html_tables(text))
+    assert "tornado_" not in text and not (out / "sensitivity" / "m_atv-paper").exists()
+
+
+def test_a_profile_without_a_kept_study_says_how_to_make_one(tmp_path):
+    from agents.reports.kept_study import KeptStudy
+
+    study = KeptStudy("my-truck", tmp_path / "none", "abc", "model-now")
+    text = _write_index(tmp_path / "report", [study])
+    section = text.split("<h2>Sensitivity of the findings: my-truck</h2>")[1]
+    assert "No sensitivity study of my-truck is kept" in section
+    assert "--vehicle my-truck" in section
+
+
+def test_a_finding_without_a_value_is_a_row_not_measured():
+    from agents.reports.findings import Finding
+    from agents.sensitivity import findings_frame
+
+    study = parse_study(_study())
+    base, variant = expand_study(study)
+    fid = "exms1_vs_ems_destruction_poly"
+    found = {base.name: [Finding(fid, "munson", -0.5)],
+             variant.name: [Finding(fid, "munson", None, detail="not evaluable")]}  # fmt: skip
+    frame = findings_frame(study, [base, variant], found).set_index("variant")
+    assert frame.loc["base", "measured"] and frame.loc["base", "verdict"]
+    mine = frame.loc[variant.name]
+    assert not mine["measured"] and pd.isna(mine["metric_value"]) and not mine["verdict"]
+    (flip,) = tornado_table(frame.reset_index()).to_dict("records")
+    assert flip["flips"] and flip["delta"] is None

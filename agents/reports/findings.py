@@ -14,6 +14,12 @@ id, :data:`CLAIMS`), ``claim``, ``metric`` (``{"name", "unit"}``), ``paper``,
 ``"solved"``/``"refused"``, or ``None`` where it could not be measured) and ``verdict``;
 a row may also hold ``detail``, the numbers behind its value in words.
 
+A finding whose value could not be measured (a total that is NaN: a polynomial fit that
+gives no total, :data:`agents.reports.totals.NOT_EVALUABLE`) is *not evaluable*
+(:func:`evaluable`): its value is ``None``, its ``detail`` says why, and its verdict is
+false as :func:`holds` says, but the report shows it as "not evaluable", neither met nor
+not met, and counts it apart.
+
 Where the paper does not say how a total was evaluated, both readings are findings of
 their own: *model-evaluated* (the simulated trajectory on the model's own tables, the
 totals of ``summary.json``) and *polynomial-evaluated* (the §3.5 fits along the
@@ -34,16 +40,19 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from agents.reports.totals import NOT_EVALUABLE
 from exms_gym.objectives import OBJECTIVES
 
 __all__ = [
     "CLAIMS",
     "MUNSON",
+    "NOT_EVALUABLE_TEXT",
     "OPS",
     "ROW_KEYS",
     "Claim",
     "Finding",
     "criterion_text",
+    "evaluable",
     "finding_details",
     "findings",
     "findings_rows",
@@ -54,6 +63,8 @@ __all__ = [
     "write_findings",
 ]
 
+#: what the findings table shows for a row without a value (:func:`evaluable`)
+NOT_EVALUABLE_TEXT = "not evaluable"
 #: the paper's three missions, in its order
 MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
 
@@ -186,14 +197,29 @@ def _rel(a: float, b: float) -> float:
     return (a - b) / b * 100.0
 
 
+def _nan(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
+
+
 def _against_ems(
-    mission: str, ids: Sequence[str], ems: Mapping | None, other: Mapping | None, keys: Sequence[str]
+    mission: str, ids: Sequence[str], ems: Mapping | None, other: Mapping | None,
+    keys: Sequence[str], name: str, why: str = "",
 ) -> list[Finding]:  # fmt: skip
-    """``other`` against the EMS on each of ``keys`` (totals of a summary), one finding per
-    id; none when either is missing."""
+    """``other`` (the strategy ``name``) against the EMS on each of ``keys`` (totals of a
+    summary), one finding per id; none when either is missing. A total that is NaN gives
+    a finding without a value (not evaluable), its detail naming the total and ``why``."""
     if ems is None or other is None:
         return []
-    return [Finding(i, mission, _rel(other[k], ems[k])) for i, k in zip(ids, keys, strict=True)]
+    out = []
+    for i, k in zip(ids, keys, strict=True):
+        lost = [s for s, d in (("EMS", ems), (name, other)) if _nan(d[k])]
+        if lost:
+            because = f": {why}" if why else ""
+            out.append(Finding(i, mission, None, detail=f"not evaluable: the {k} total of "
+                               f"{' and '.join(lost)} is not a number{because}"))  # fmt: skip
+        else:
+            out.append(Finding(i, mission, _rel(other[k], ems[k])))
+    return out
 
 
 def _share(mask: Any) -> float:
@@ -224,17 +250,20 @@ def findings(
         ex2 = summaries.get((m, "heat_exergy"))
         totals = ("fuel_kg", "exergy_destruction_mj")
         out += _against_ems(m, ("exms1_vs_ems_fuel", "exms1_vs_ems_destruction"), ems, ex1,
-                            totals)  # fmt: skip
+                            totals, "ExMS 1")  # fmt: skip
         out += _against_ems(m, ("exms1_vs_ems_fuel_poly", "exms1_vs_ems_destruction_poly"),
-                            ems and ems.get("poly"), ex1 and ex1.get("poly"), totals)  # fmt: skip
+                            ems and ems.get("poly"), ex1 and ex1.get("poly"), totals, "ExMS 1",
+                            NOT_EVALUABLE)  # fmt: skip
         out += _against_ems(m, ("exms1_vs_ems_fuel_table", "exms1_vs_ems_destruction_table"),
                             summaries.get((m, "fuel_table")),
-                            summaries.get((m, "exergy_destruction_table")), totals)  # fmt: skip
+                            summaries.get((m, "exergy_destruction_table")), totals,
+                            "ExMS 1")  # fmt: skip
         if ex1 is not None or (m, "exergy_destruction", "poly") in failures:
             out.append(Finding("exms1_solved", m, "solved" if ex1 is not None else "refused"))
         out += _against_ems(m, ("exms2_vs_ems_heat", "exms2_vs_ems_fuel",
                                 "exms2_vs_ems_destruction"), ems, ex2,
-                            ("heat_exergy_mj", "fuel_kg", "exergy_destruction_mj"))  # fmt: skip
+                            ("heat_exergy_mj", "fuel_kg", "exergy_destruction_mj"),
+                            "ExMS 2")  # fmt: skip
         t_max = {o: summaries[(m, o)]["t_gen_max_c"] for o in OBJECTIVES if (m, o) in summaries}
         others = [t for o, t in t_max.items() if o != "heat_exergy"]
         if ex2 is not None and others:
@@ -332,6 +361,11 @@ def _shown(value: Any, unit: str) -> str:
     return quantity(value, unit, signed=unit == "%", with_unit=True)
 
 
+def evaluable(row: Mapping[str, Any]) -> bool:
+    """Whether a row of ``findings.json`` has a value to judge (else: not evaluable)."""
+    return row["value"] is not None
+
+
 def criterion_text(criterion: Mapping[str, Any], unit: str) -> str:
     """A criterion in words: ``value ≤ +0.50 %``, ``value = solved``."""
     return f"value {_OP_TEXT[criterion['op']]} {_shown(criterion['value'], unit)}"
@@ -350,7 +384,7 @@ def findings_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     of :data:`CLAIMS` and the missions; columns ``finding`` (the id), ``claim``, ``metric``
     (with its unit), ``mission``, ``paper``, ``test`` (the criterion in words), then one
     column per profile (in the order met) holding our value and ✓ (the criterion met) or
-    ✗; ``—`` where a profile has no such row."""
+    ✗, or "not evaluable" (:func:`evaluable`); ``—`` where a profile has no such row."""
     profiles = list(dict.fromkeys(r["profile"] for r in rows))
     table: dict[tuple[str, str], dict[str, Any]] = {}
     for r in sorted(rows, key=_order):
@@ -361,7 +395,8 @@ def findings_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
             "mission": r["mission"], "paper": r["paper"],
             "test": criterion_text(r["criterion"], unit),
             **{p: "—" for p in profiles}})  # fmt: skip
-        row[r["profile"]] = f"{_shown(r['value'], unit)} {'✓' if r['verdict'] else '✗'}"
+        row[r["profile"]] = (f"{_shown(r['value'], unit)} {'✓' if r['verdict'] else '✗'}"
+                             if evaluable(r) else NOT_EVALUABLE_TEXT)  # fmt: skip
     columns = ["finding", "claim", "metric", "mission", "paper", "test", *profiles]
     return pd.DataFrame(list(table.values()), columns=columns)
 

@@ -21,8 +21,10 @@ import pandas as pd
 
 from agents.reports import html
 from agents.reports.dp import machine_text
-from agents.reports.findings import finding_details, findings_table
+from agents.reports.findings import evaluable, finding_details, findings_table
+from agents.reports.kept_study import KeptStudy, kept_study_section
 from agents.reports.plotting import STRATEGY_LABEL
+from agents.reports.totals import NOT_EVALUABLE
 from exms_gym.objectives import OBJECTIVES, report_unit
 
 __all__ = [
@@ -263,11 +265,13 @@ def _findings_html(rows: Sequence[Mapping[str, Any]]) -> str:
 def _summary(out: Path, found: Sequence[Mapping[str, Any]], fronts) -> list[str]:
     n = len(found)
     agree = sum(bool(r["verdict"]) for r in found)
+    lost = sum(not evaluable(r) for r in found)
+    unmet = f"; {lost} not evaluable, why in its note" if lost else ""
     parts = [
         "<h2>Summary: the paper's findings against ours</h2>",
         f"<p class='lead'>Each row is a claim of the paper made a test (the criterion under "
         f"the paper's statement) and our value on each vehicle profile: ✓ meets it, ✗ does "
-        f"not ({agree} of {n} met). Percentages are changes against the EMS on the same "
+        f"not ({agree} of {n} met{unmet}). Percentages are changes against the EMS on the same "
         "mission. <i>model-evaluated</i>: the totals of the simulated trajectory on the "
         "model's tables; <i>polynomial-evaluated</i>: the §3.5 fits along each strategy's "
         "line, the costs the DP minimized. The same rows are in <a href='findings.json'>"
@@ -291,6 +295,8 @@ def _dp_section(out: Path, pr: ProfileResults, missions: Sequence[str]) -> list[
         body += ["<p>The same results read by the polynomial fits along each strategy's line "
                  "(the strategy's own objective is the DP's optimal cost):</p>",
                  html.table(poly)]  # fmt: skip
+        if poly.isna().any(axis=None):
+            body.append(f"<p>—: not evaluable, {html.escape(NOT_EVALUABLE)}.</p>")
     if pr.failures:
         body.append("<p><b>Problems the DP refused as infeasible</b> (the report shows the "
                     "others):</p>")  # fmt: skip
@@ -316,6 +322,7 @@ def write_index(
     out: Path, *, grid: str, horizon_s: int | None, profiles: Sequence[ProfileResults],
     found: Sequence[Mapping[str, Any]], evaluation: pd.DataFrame, machine: Mapping[str, Any],
     wall_s: float, fronts: Mapping[tuple[str, str, str], pd.DataFrame] | None = None,
+    studies: Sequence[KeptStudy] = (),
 ) -> Path:  # fmt: skip
     """Write ``out/index.html``; returns its path.
 
@@ -329,6 +336,8 @@ def write_index(
         machine: :func:`dp_benchmark.results.machine_name`.
         wall_s: the time the whole report took.
         fronts: per (mission, term a, term b), its ``front.csv`` (first profile).
+        studies: each profile's kept sensitivity study, a section each
+            (:func:`agents.reports.kept_study.kept_study_section`, its charts in ``out``).
     """
     out = Path(out)
     first = profiles[0]
@@ -371,6 +380,8 @@ def write_index(
     ]  # fmt: skip
     if fronts:
         body += _fronts_section(out, fronts)
+    for study in studies:
+        body += kept_study_section(study, out, grid=grid)
     body += [
         "<h2>7. The vehicle (Table 2 and every assumption)</h2>",
         f"<p>Profile {html.escape(first.name)}: every parameter with its source.</p>",

@@ -216,7 +216,7 @@ def _panel(ax: Any, mine: pd.DataFrame) -> None:
                         textcoords="offset points", xytext=(0, 6), ha="center", fontsize=7,
                         color=color)  # fmt: skip
         if lost:
-            ax.annotate(f"{', '.join(lost)}: not measured (DP refused)", (1.0, y),
+            ax.annotate(f"{', '.join(lost)}: not measured (DP refused or no total)", (1.0, y),
                         xycoords=("axes fraction", "data"), xytext=(-4, -9),
                         textcoords="offset points", ha="right", fontsize=7,
                         color="#c0392b")  # fmt: skip
@@ -395,10 +395,14 @@ def write_sensitivity(
     return out
 
 
-def sensitivity_section(folder: str | Path, root: str | Path | None = None) -> list[str]:
-    """The study in ``folder`` as HTML parts for a report page: what was run, the flips,
-    the explanations of the base's disagreements and the tornado charts (their paths
-    relative to ``root``, the page's folder; default ``folder``)."""
+def sensitivity_section(
+    folder: str | Path, root: str | Path | None = None, *,
+    title: str = "Sensitivity of the findings",
+) -> list[str]:  # fmt: skip
+    """The study in ``folder`` as HTML parts for a report page: its ``title`` (a heading)
+    and what was run (the first two parts), the flips, the explanations of the base's
+    disagreements and the tornado charts (their paths relative to ``root``, the page's
+    folder; default ``folder``)."""
     folder = Path(folder)
     root = Path(root) if root is not None else folder
     meta = json.loads((folder / "sensitivity.json").read_text())
@@ -410,7 +414,7 @@ def sensitivity_section(folder: str | Path, root: str | Path | None = None) -> l
             f"{', '.join(meta.get('objectives', []))} by DP on the {meta.get('grid')} grid "
             f"({meta.get('runs', '?')} solves; the runs took {meta.get('run_time_s', 0) / 60:.0f} "
             f"min, their own wall times summing to {meta.get('runs_wall_s', 0) / 60:.0f} min).")  # fmt: skip
-    parts = ["<h2>Sensitivity of the findings</h2>", f"<p class='lead'>{html.escape(lead)}</p>"]
+    parts = [f"<h2>{html.escape(title)}</h2>", f"<p class='lead'>{html.escape(lead)}</p>"]
     parts.append("<h3>Which parameter flips which finding</h3>")
     parts.append(html.table(pd.read_csv(folder / "flip_summary.csv")))
     parts.append("<h3>Every flip</h3>")
