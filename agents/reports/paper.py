@@ -377,6 +377,7 @@ def write_index(
         "Paper: AMD EPYC 7713, 64 cores at 2 GHz, 512 GB, at ΔSOC 0.01 %, ΔT 1 °C, "
         "ΔP_batt 100 W.</p>",
         html.table(table3(missions, first.summaries, with_paper=horizon_s is None)),
+        *_convergence(first.name),
         *_evaluation_section(evaluation),
     ]  # fmt: skip
     if fronts:
@@ -389,6 +390,15 @@ def write_index(
         html.table(first.vehicle),
     ]
     return html.write_page(out / "index.html", "exms report", body)
+
+
+def _convergence(profile: str) -> list[str]:
+    """The kept quick → reference → paper table, checked against this profile's model."""
+    from agents.reports.convergence import convergence_section
+    from exms_gym.maps import model_version
+    from exms_gym.profiles import load_vehicle
+
+    return convergence_section(load_vehicle(profile).digest, model_version())
 
 
 def _evaluation_section(evaluation: pd.DataFrame) -> list[str]:
