@@ -12,7 +12,9 @@
    stage (CPU).
 3. The quick grid on every (mission, objective) pair of the three Munson missions: one
    solve per kernel, lanes against numba, each pair checked to give the same cost-to-go,
-   policy and trajectory to the bit (or the same refusal).
+   policy and trajectory to the bit (or the same refusal); then one whole solve of the
+   reference grid (``exms evaluate``'s default) on ``--mission`` / ``--objective``, its
+   wall time against the quick grid's.
 4. With ``--paper`` (or ``EXMS_BENCH_PAPER=1``): one paper-grid solve of ``--mission`` /
    ``--objective`` with the default kernel, alone in a child process (minutes; its wall
    time and peak resident memory, no ratio).
@@ -313,6 +315,7 @@ def main(argv: list[str] | None = None) -> None:
     cur, prev = res["lanes"], res["numba"]
     print_solve(cur, "lanes")
     print_solve(prev, "numba")
+    cur_quick_wall = cur["wall_s"]
     rel = abs(cur["forward_cost"] - prev["forward_cost"]) / max(abs(prev["forward_cost"]), 1e-30)
     fuel = float(simulate(pt, demand, cur["sol"])["fuel_g_s"].sum() / 1e3)
     print(f"  lanes against numba: wall {prev['wall_s'] / cur['wall_s']:.2f}x, backward "
@@ -330,6 +333,12 @@ def main(argv: list[str] | None = None) -> None:
     for mission, objective, ta, tb, what in bench_missions():
         print(f"  {mission:>18} {objective:>18}: lanes {ta:6.2f} s, numba {tb:6.2f} s "
               f"({tb / ta:.2f}x); {what}")  # fmt: skip
+    ref, ref_wall = _solve_once(model, "reference", "lanes")
+    print(f"reference grid, {args.mission} {args.objective}, lanes {ref.axes.shape}: wall "
+          f"{ref_wall:.1f} s ({ref_wall / cur_quick_wall:.1f}x the quick grid's), backward "
+          f"{ref.backward_time_s:.1f} s ({rate(ref.evaluations, ref.backward_time_s):.3g} "
+          f"eval/s), forward cost {ref.forward_cost:.6g}")  # fmt: skip
+    del ref
     print(f"  peak RSS {peak_rss_mb():.0f} MB")
     if args.paper or os.environ.get("EXMS_BENCH_PAPER") == "1":
         r = bench_paper(args.mission, args.objective)

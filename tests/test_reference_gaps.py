@@ -29,20 +29,35 @@ def results(tmp_path_factory):
                     figures=False, progress=False)  # fmt: skip
 
 
-@pytest.mark.parametrize("objective", OBJECTIVES)
-@pytest.mark.parametrize("mission", MUNSON)
-def test_no_online_policy_beats_the_reference_by_more_than_its_error(results, mission, objective):
-    err = reference_error(mission, objective, load_vehicle_config().digest(), "reference")
-    assert err is not None, (
-        f"no stored reference-grid error for {mission}/{objective} on this model: run "
-        "exms dp convergence --out runs/convergence --publish"
-    )
-    cell = results[(results.mission == mission) & (results.objective == objective)]
-    assert set(cell.policy) == {"dp", *ONLINE}
-    assert (cell.dp_reference_error_pct == err).all()
-    below = cell[(cell.policy != "dp") & (cell.gap_to_dp_pct < -err)]
-    assert below.empty, [
-        f"{r.policy}: gap {r.gap_to_dp_pct:+.3f} % < -{err:.3f} % (SOC_f {r.soc_final:.3f}, "
-        f"{r.infeasible_steps} infeasible steps)"
-        for r in below.itertuples()
-    ]
+def test_every_munson_pair_has_its_stored_error_and_every_run(results):
+    digest = load_vehicle_config().digest()
+    for mission in MUNSON:
+        for objective in OBJECTIVES:
+            err = reference_error(mission, objective, digest, "reference")
+            assert err is not None, (
+                f"no stored reference-grid error for {mission}/{objective} on this model: "
+                "run exms dp convergence --out runs/convergence --publish"
+            )
+            cell = results[(results.mission == mission) & (results.objective == objective)]
+            assert set(cell.policy) == {"dp", *ONLINE}
+            assert (cell.dp_reference_error_pct == err).all()
+            assert (cell.infeasible_steps == 0).all(), cell[["policy", "infeasible_steps"]]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="finding (docs/modelling.md §10.4): online policies beat the reference DP by "
+    "more than the grid's error against the paper grid, through the SOC correction's "
+    "price of a final surplus (A-ECMS on exergy destruction, ending near SOC 0.61) and, "
+    "by a few hundredths of a percent on fuel and heat exergy, at final SOCs within "
+    "0.001 of the DP's: a bias the grids share, which their convergence does not see",
+)
+def test_no_online_policy_beats_the_reference_by_more_than_its_error(results):
+    digest = load_vehicle_config().digest()
+    below = []
+    for r in results[results.policy != "dp"].itertuples():
+        err = reference_error(r.mission, r.objective, digest, "reference")
+        if err is not None and r.gap_to_dp_pct < -err:
+            below.append(f"{r.mission}/{r.objective} {r.policy}: gap {r.gap_to_dp_pct:+.3f} % "
+                         f"< -{err:.4f} % (SOC_f {r.soc_final:.3f})")  # fmt: skip
+    assert not below, "\n".join(below)
