@@ -316,7 +316,8 @@ def test_a_polynomial_total_the_fit_cannot_give_is_nan_and_its_finding_not_evalu
 
 
 def test_the_report_shows_a_total_the_fit_cannot_give_as_a_dash_with_why(tmp_path, html_tables):
-    from agents.reports.paper import EVALUATION_COLUMNS, ProfileResults, write_index
+    from agents.evaluate import RESULT_COLUMNS
+    from agents.reports.paper import ProfileResults, write_index
     from agents.reports.totals import NOT_EVALUABLE
 
     s = _poly_summaries(_maps_with_a_negative_fit())
@@ -328,7 +329,7 @@ def test_the_report_shows_a_total_the_fit_cannot_give_as_a_dash_with_why(tmp_pat
     pr = ProfileResults(name="m_atv", folder=tmp_path, vehicle=pd.DataFrame(), mission_stats={},
                         fits={}, summaries=s)  # fmt: skip
     page = write_index(tmp_path, grid="quick", horizon_s=None, profiles=[pr], found=found,
-                       evaluation=pd.DataFrame(columns=list(EVALUATION_COLUMNS)),
+                       evaluation=pd.DataFrame(columns=list(RESULT_COLUMNS)),
                        machine={"cpu": "cpu", "cores": 2}, wall_s=1.0)  # fmt: skip
     text = page.read_text(encoding="utf-8")
     tables = html_tables(text)

@@ -10,8 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agents.reports.leaderboard import LEADERBOARD_COLUMNS, is_online, leaderboard, leaderboard_html
-from agents.reports.paper import gap_color
+from agents.reports.leaderboard import (
+    LEADERBOARD_COLUMNS,
+    gap_color,
+    is_online,
+    leaderboard,
+    leaderboard_html,
+)
 
 MPC_DP = "mpc_dp (offline DP terminal)"
 
@@ -93,7 +98,7 @@ def test_results_without_a_needed_column_are_refused():
 
 def test_the_html_marks_the_best_row_and_colours_each_gap(html_tables):
     board = leaderboard(_results(), offline=["mine.py:oracle"])
-    text = leaderboard_html(board, gap_color)
+    text = leaderboard_html(board)
     (rows,) = html_tables(text)
     assert [r["policy"].lstrip("★ ") for r in rows] == list(board.policy)
     assert [r["policy"] for r in rows if r["policy"].startswith("★")] == ["★ ecms"]

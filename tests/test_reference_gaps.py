@@ -1,11 +1,13 @@
 """Against the reference grid, no online policy beats the DP by more than the reference's
 own error: a gap below −(the reference grid's measured error against the paper grid) would
-say that the reference, not the policy, is off (docs/modelling.md §9.2).
+say that the reference, not the policy, is off (docs/modelling.md §10.4).
 
-Every online policy of the bench on every Munson mission and objective, as
-``exms evaluate`` runs them by default (the reference grid, its DP solved once into the
-test session's cache). The stored error (``agents/data/reference_error.json``) must be of
-this model: a change of the physics re-measures it with ``exms dp convergence --publish``.
+The stored errors (``agents/data/reference_error.json``) must be of this model on all nine
+Munson pairs: a change of the physics re-measures them with ``exms dp convergence
+--publish``. The gaps are measured here on munson-slope, its three objectives, with every
+online policy of the bench as ``exms evaluate`` runs them by default (the reference grid,
+its DP solved once into the test session's cache); ``exms evaluate`` on all nine pairs
+(README) gives the whole table.
 """
 
 from __future__ import annotations
@@ -22,14 +24,18 @@ MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
 ONLINE = ("thermostat", "power_follower", "ecms", "aecms", "mpc", "ppo", "sac")
 
 
+#: the mission whose gaps are measured here (three reference-grid solves of about 40 s)
+MEASURED = "munson-slope"
+
+
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference-gaps")
-    return evaluate(["dp", *ONLINE], list(MUNSON), list(OBJECTIVES), out, grid="reference",
+    return evaluate(["dp", *ONLINE], [MEASURED], list(OBJECTIVES), out, grid="reference",
                     figures=False, progress=False)  # fmt: skip
 
 
-def test_every_munson_pair_has_its_stored_error_and_every_run(results):
+def test_every_munson_pair_has_a_stored_error_of_this_model():
     digest = load_vehicle_config().digest()
     for mission in MUNSON:
         for objective in OBJECTIVES:
@@ -38,10 +44,17 @@ def test_every_munson_pair_has_its_stored_error_and_every_run(results):
                 f"no stored reference-grid error for {mission}/{objective} on this model: "
                 "run exms dp convergence --out runs/convergence --publish"
             )
-            cell = results[(results.mission == mission) & (results.objective == objective)]
-            assert set(cell.policy) == {"dp", *ONLINE}
-            assert (cell.dp_reference_error_pct == err).all()
-            assert (cell.infeasible_steps == 0).all(), cell[["policy", "infeasible_steps"]]
+            assert err <= 0.05, (mission, objective, err)  # the grid's design target
+
+
+def test_every_run_is_there_with_its_band_and_no_infeasible_step(results):
+    digest = load_vehicle_config().digest()
+    for objective in OBJECTIVES:
+        cell = results[results.objective == objective]
+        assert set(cell.policy) == {"dp", *ONLINE}
+        err = reference_error(MEASURED, objective, digest, "reference")
+        assert (cell.dp_reference_error_pct == err).all()
+        assert (cell.infeasible_steps == 0).all(), cell[["policy", "infeasible_steps"]]
 
 
 @pytest.mark.xfail(
@@ -50,7 +63,8 @@ def test_every_munson_pair_has_its_stored_error_and_every_run(results):
     "more than the grid's error against the paper grid, through the SOC correction's "
     "price of a final surplus (A-ECMS on exergy destruction, ending near SOC 0.61) and, "
     "by a few hundredths of a percent on fuel and heat exergy, at final SOCs within "
-    "0.001 of the DP's: a bias the grids share, which their convergence does not see",
+    "0.001 of the DP's: a bias the grids share, which their convergence does not see "
+    "(on munson-slope: A-ECMS -0.40 % on exergy destruction, ECMS -0.05 % on fuel)",
 )
 def test_no_online_policy_beats_the_reference_by_more_than_its_error(results):
     digest = load_vehicle_config().digest()

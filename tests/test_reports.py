@@ -143,7 +143,8 @@ def test_paper_tables_follow_their_inputs():
 
 
 def test_the_gap_matrices_are_policy_by_mission_and_coloured_by_gap():
-    from agents.reports.paper import gap_color, gap_matrices
+    from agents.reports.leaderboard import gap_color
+    from agents.reports.paper import gap_matrices
 
     df = pd.concat([_results(), _results().assign(mission="n", gap_to_dp_pct=[0.0, -1.0, np.nan])])
     (obj, (columns, rows)), = gap_matrices(df).items()  # fmt: skip

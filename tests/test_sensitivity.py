@@ -365,12 +365,13 @@ def test_a_kept_study_reads_back_as_the_study_wrote_it(profile):
 
 
 def _write_index(out, studies):
-    from agents.reports.paper import EVALUATION_COLUMNS, ProfileResults, write_index
+    from agents.evaluate import RESULT_COLUMNS
+    from agents.reports.paper import ProfileResults, write_index
 
     first = ProfileResults(name="m_atv", folder=out, vehicle=pd.DataFrame(), mission_stats={},
                            fits={}, summaries={})  # fmt: skip
     page = write_index(out, grid="quick", horizon_s=None, profiles=[first], found=[],
-                       evaluation=pd.DataFrame(columns=list(EVALUATION_COLUMNS)),
+                       evaluation=pd.DataFrame(columns=list(RESULT_COLUMNS)),
                        machine={"cpu": "cpu", "cores": 2}, wall_s=1.0,
                        studies=studies)  # fmt: skip
     return page.read_text(encoding="utf-8")

@@ -19,7 +19,6 @@ import numpy as np
 
 from agents.reports import html
 from agents.reports.leaderboard import RANKING_RULE, leaderboard, leaderboard_html
-from agents.reports.paper import gap_color
 from agents.reports.plotting import pyplot, save
 from exms_gym.objectives import report_unit
 
@@ -115,7 +114,7 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
         f"<h2>Method</h2><p>{html.escape(METHOD)}</p>",
         "<h2>Leaderboard</h2>",
         f"<p>{html.escape(RANKING_RULE)}</p>",
-        leaderboard_html(leaderboard(df, notes.get("offline", ())), gap_color),
+        leaderboard_html(leaderboard(df, notes.get("offline", ()))),
         "<h2>Results</h2>",
         html.table(df),
     ]

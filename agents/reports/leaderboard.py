@@ -20,13 +20,14 @@ alphabetically), then rank.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 import pandas as pd
 
 from agents.reports import html
 
-__all__ = ["LEADERBOARD_COLUMNS", "RANKING_RULE", "is_online", "leaderboard", "leaderboard_html"]
+__all__ = ["LEADERBOARD_COLUMNS", "RANKING_RULE", "gap_color", "is_online", "leaderboard",
+           "leaderboard_html"]  # fmt: skip
 
 RANKING_RULE = (
     "Within each mission and objective, the runs that are charge-sustaining (|SOC_f − "
@@ -104,10 +105,22 @@ def _flag(v: object) -> str:
     return "—" if v is None or v is pd.NA else "yes" if v else "no"
 
 
-def leaderboard_html(board: pd.DataFrame, gap_color: Callable[[float], str]) -> str:
+def gap_color(gap: float) -> str:
+    """The background of a gap (in %): green at 0, through yellow to red at 100 % and
+    beyond (on a log scale), blue below 0 (a policy beat the DP on its grid), grey where
+    there is none."""
+    if gap is None or math.isnan(gap):
+        return "#e6e6e6"
+    if gap < 0:
+        return "hsl(210,60%,85%)"
+    frac = min(1.0, math.log10(1.0 + gap) / 2.0)
+    return f"hsl({120 * (1 - frac):.0f},65%,78%)"
+
+
+def leaderboard_html(board: pd.DataFrame) -> str:
     """:func:`leaderboard` as an HTML table: the best row's policy as ``★ name`` on green,
     each gap on the background ``gap_color`` gives it (the gap matrices' scale,
-    :func:`agents.reports.paper.gap_color`), a missing band or gap as "—" / "no DP"."""
+    :func:`gap_color`), a missing band or gap as "—" / "no DP"."""
     columns = ["rank", "mission", "objective", "policy", "online", "gap to the DP [%]",
                "reference band [%]", "within band", "SOC final", "charge-sustaining",
                "infeasible steps", "ms/step"]  # fmt: skip

@@ -23,7 +23,7 @@ from agents.reports import html
 from agents.reports.dp import machine_text
 from agents.reports.findings import evaluable, finding_details, findings_table
 from agents.reports.kept_study import KeptStudy, kept_study_section
-from agents.reports.leaderboard import RANKING_RULE, leaderboard, leaderboard_html
+from agents.reports.leaderboard import RANKING_RULE, gap_color, leaderboard, leaderboard_html
 from agents.reports.plotting import STRATEGY_LABEL
 from agents.reports.totals import NOT_EVALUABLE
 from exms_gym.objectives import OBJECTIVES, report_unit
@@ -34,7 +34,6 @@ __all__ = [
     "ProfileResults",
     "dp_table",
     "evaluation_table",
-    "gap_color",
     "gap_matrices",
     "mission_table",
     "poly_table",
@@ -178,18 +177,6 @@ def evaluation_table(results: pd.DataFrame) -> pd.DataFrame:
                      "fuel [kg]": html.quantity(r.fuel_kg, "kg"),
                      "wall time [s]": html.quantity(r.wall_time_s, "s")})  # fmt: skip
     return pd.DataFrame(rows)
-
-
-def gap_color(gap: float) -> str:
-    """The background of a gap (in %): green at 0, through yellow to red at 100 % and
-    beyond (on a log scale), blue below 0 (a policy beat the DP on its grid), grey where
-    there is none."""
-    if gap is None or math.isnan(gap):
-        return "#e6e6e6"
-    if gap < 0:
-        return "hsl(210,60%,85%)"
-    frac = min(1.0, math.log10(1.0 + gap) / 2.0)
-    return f"hsl({120 * (1 - frac):.0f},65%,78%)"
 
 
 def gap_matrices(results: pd.DataFrame) -> dict[str, tuple[list[str], list[list[html.Cell]]]]:
@@ -414,7 +401,7 @@ def _evaluation_section(evaluation: pd.DataFrame) -> list[str]:
         "like for like.</p>",
         "<h3>Leaderboard</h3>",
         f"<p>{html.escape(RANKING_RULE)}</p>",
-        leaderboard_html(leaderboard(evaluation), gap_color),
+        leaderboard_html(leaderboard(evaluation)),
     ]
     for obj, (columns, rows) in gap_matrices(evaluation).items():
         body.append(f"<h3>{html.escape(STRATEGY_LABEL.get(obj, obj))}: gap to the DP</h3>")
