@@ -219,7 +219,7 @@ def train(
     resume: bool = False,
     eval_mission: str | None = None,
     eval_freq: int | None = None,
-    dp_grid: str = "quick",
+    dp_grid: str = "reference",
     checkpoint_freq: int | None = None,
     progress_bar: bool = True,
     tensorboard: bool = True,
