@@ -365,6 +365,20 @@ def viable_temp_kernel(tv_next, s_idx, s_w, u_lo, u_hi, t_next, temp, t_max, i0,
 
 
 @nb.njit(cache=True, boundscheck=False, nogil=True)
+def feasible_span(j, i, lo, hi):
+    """The first and the last column in [lo, hi) of row ``i`` of ``j`` whose value is
+    feasible (below ``INFEASIBLE``); (-1, -1) where none is."""
+    first = -1
+    last = -1
+    for t in range(lo, hi):
+        if j[i, t] < INFEASIBLE:
+            if first < 0:
+                first = t
+            last = t
+    return first, last
+
+
+@nb.njit(cache=True, boundscheck=False, nogil=True)
 def extend_temp_kernel(j, temp, i0, i1, slope):
     """Rows [i0, i1) of ``j`` (float32 [rows, n_temp]) that have feasible cells and big-M
     cells past their feasible T range: those cells get the linear extension of the highest
@@ -374,13 +388,7 @@ def extend_temp_kernel(j, temp, i0, i1, slope):
     big = np.float64(BIG)
     n_t = j.shape[1]
     for i in range(i0, i1):
-        first = -1
-        last = -1
-        for t in range(n_t):
-            if j[i, t] < INFEASIBLE:
-                if first < 0:
-                    first = t
-                last = t
+        first, last = feasible_span(j, i, 0, n_t)
         if first < 0:
             continue
         j_first = np.float64(j[i, first])

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from dp_benchmark.kernels import BIG, INFEASIBLE
+from dp_benchmark.kernels import BIG, INFEASIBLE, feasible_span
 
 __all__ = ["extend_box", "slice_tables", "temp_bounds_kernel"]
 
@@ -74,13 +74,7 @@ def extend_box(j, i0, i1, j0, j1, n_s, temp, t_max, slope_cell, cells):
     n_t = j.shape[1]
     big = BIG
     for i in range(i0, i1):
-        f = -1
-        last = -1
-        for t in range(j0, j1):
-            if j[i, t] < INFEASIBLE:
-                if f < 0:
-                    f = t
-                last = t
+        f, last = feasible_span(j, i, j0, j1)
         if f < 0:
             continue
         g_up = j[i, last] - j[i, last - 1] if last - 1 >= f else np.float32(0.0)
