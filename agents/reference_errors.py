@@ -20,13 +20,18 @@ REFERENCE_ERRORS = shipped_path("agents", "data", "reference_error.json")
 CONVERGENCE_TABLE = shipped_path("agents", "data", "convergence.csv")
 
 
+def _stored(file: Path | None) -> dict | None:
+    """What ``file`` (default :data:`REFERENCE_ERRORS`) stores, or ``None`` if nothing."""
+    file = REFERENCE_ERRORS if file is None else file
+    return json.loads(file.read_text()) if file.is_file() else None
+
+
 def measured_on(file: Path | None = None) -> dict[str, str] | None:
     """The digests the stored errors were measured on (vehicle configuration, model
     version, DP source, grid), or ``None`` where nothing is stored."""
-    file = REFERENCE_ERRORS if file is None else file
-    if not file.is_file():
+    data = _stored(file)
+    if data is None:
         return None
-    data = json.loads(file.read_text())
     return {k: str(data.get(k)) for k in ("config_digest", "model_version", "dp_source", "grid")}
 
 
@@ -50,10 +55,9 @@ def reference_error(mission: str, objective: str, cfg_digest: str, grid: str | P
     that.)"""
     from exms_gym.maps import model_version
 
-    file = REFERENCE_ERRORS if file is None else file
-    if not file.is_file():
+    data = _stored(file)
+    if data is None:
         return None
-    data = json.loads(file.read_text())
     key = (data.get("config_digest"), data.get("model_version"), data.get("grid"))
     if key != (cfg_digest, model_version(), grid_key(grid)):
         return None

@@ -15,6 +15,7 @@ import pandas as pd
 
 from agents import reference_errors
 from agents.reports import html
+from agents.reports.kept_study import other_model
 
 __all__ = ["REFRESH_COMMAND", "convergence_section", "convergence_table"]
 
@@ -52,19 +53,16 @@ def convergence_section(config_digest: str, model_version: str, *,
     if on is None or not table_file.is_file():
         return head + [f"<p>No convergence table is kept; {refresh} measures one.</p>"]
     table = pd.read_csv(table_file)
-    current = (on["config_digest"], on["model_version"]) == (config_digest, model_version)
-    if current:
+    other = other_model(on, config_digest, model_version)
+    if not other:
         note = (f"<p>Measured on this vehicle configuration ({html.escape(config_digest)}) "
                 f"and model version ({html.escape(model_version)}). The reference grid's "
                 "error is the band printed beside every gap of <code>exms evaluate</code>; "
                 f"{refresh} measures it again.</p>")  # fmt: skip
     else:
-        note = (f"<p><b>Measured on another model</b> (vehicle configuration "
-                f"{html.escape(on['config_digest'])}, model version "
-                f"{html.escape(on['model_version'])}; this report's: "
-                f"{html.escape(config_digest)}, {html.escape(model_version)}): the numbers "
-                f"below are not this model's, and <code>exms evaluate</code> prints no band. "
-                f"{refresh} measures them again.</p>")  # fmt: skip
+        note = (f"<p><b>Measured on another model</b>: on {html.escape('; '.join(other))}. "
+                "The numbers below are not this model's, and <code>exms evaluate</code> "
+                f"prints no band. {refresh} measures them again.</p>")  # fmt: skip
     shown = convergence_table(table)
     # errors near the 0.05 % target: three decimals, as the unitless columns get
     units = {c: "" for c in shown.columns if c.endswith("error [%]")}

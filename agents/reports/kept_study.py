@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,8 @@ from agents.reports import html
 from agents.reports.sensitivity import sensitivity_section, tornado_figure, tornado_table
 from exms_gym.digest import files_digest
 
-__all__ = ["KEPT_FILES", "KEPT_STUDIES", "KeptStudy", "kept_study_section", "read_findings_csv"]
+__all__ = ["KEPT_FILES", "KEPT_STUDIES", "KeptStudy", "kept_study_section", "other_model",
+           "read_findings_csv"]  # fmt: skip
 
 #: where the kept studies are, one folder per profile
 KEPT_STUDIES = Path(__file__).resolve().parents[2] / "docs" / "results" / "sensitivity"
@@ -86,15 +88,17 @@ def _command(profile: str) -> str:
             f"copy its CSV and JSON files into docs/results/sensitivity/{profile}/")  # fmt: skip
 
 
-def _other_model(meta: dict[str, Any], study: KeptStudy) -> list[str]:
-    """What the kept study was measured on that the report does not run."""
+def other_model(recorded: Mapping[str, Any], config_digest: str, model_version: str) -> list[str]:
+    """What a kept result was measured on (``recorded``: its ``config_digest`` and, where
+    it records one, ``model_version``) that a report running ``config_digest`` and
+    ``model_version`` does not run; empty where it is of the report's own model."""
     why = []
-    if meta.get("config_digest") != study.config_digest:
-        why.append(f"the vehicle configuration {meta.get('config_digest')} (this report runs "
-                   f"{study.config_digest})")  # fmt: skip
-    if meta.get("model_version") not in (None, study.model_version):
-        why.append(f"the model code {meta['model_version']} (this report runs "
-                   f"{study.model_version})")  # fmt: skip
+    if recorded.get("config_digest") != config_digest:
+        why.append(f"the vehicle configuration {recorded.get('config_digest')} (this report "
+                   f"runs {config_digest})")  # fmt: skip
+    if recorded.get("model_version") not in (None, model_version):
+        why.append(f"the model code {recorded['model_version']} (this report runs "
+                   f"{model_version})")  # fmt: skip
     return why
 
 
@@ -141,7 +145,7 @@ def kept_study_section(study: KeptStudy, out: str | Path, *, grid: str | None = 
                 f"repository. It is made by: <code>{html.escape(_command(study.profile))}"
                 "</code>.</p>"]  # fmt: skip
     meta = json.loads(meta_file.read_text())
-    other = _other_model(meta, study)
+    other = other_model(meta, study.config_digest, study.model_version)
     dest = out / "sensitivity" / Path(study.profile).name
     if other:
         shutil.rmtree(dest, ignore_errors=True)  # an earlier run's copy: not this model's
