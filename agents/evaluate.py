@@ -61,12 +61,13 @@ __all__ = [
 BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac", "mpc",
                     "mpc_dp")  # fmt: skip
 RESULT_COLUMNS = (
-    "mission", "objective", "policy", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
+    "mission", "objective", "policy", "online", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
     "soc_final", "soc_deviation", "charge_sustaining", "objective_value",
     "objective_value_soc_corrected", "gap_to_dp_pct", "dp_reference_error_pct",
     "wall_time_s", "ms_per_step", "infeasible_steps", "vehicle", "vehicle_digest",
 )  # fmt: skip
-# ``soc_deviation``: SOC_f - SOC_0; ``charge_sustaining``: |SOC_f - SOC_0| <= 0.02, what
+# ``online``: whether the run is an online result (False for the DP and for every policy
+# whose ``describe()`` says ``online: False``, such as ``mpc_dp``). ``soc_deviation``: SOC_f - SOC_0; ``charge_sustaining``: |SOC_f - SOC_0| <= 0.02, what
 # every policy must reach on its own (docs/modelling.md §10), not only through the SOC
 # correction that the corrected objective and the gap add. ``dp_reference_error_pct``: the
 # DP reference grid's own error against the paper grid, where it was measured
@@ -199,7 +200,7 @@ CHARGE_SUSTAINING_SOC = 0.02
 
 
 def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | None,
-               reference_error_pct: float | None = None) -> dict:  # fmt: skip
+               reference_error_pct: float | None = None, *, online: bool) -> dict:  # fmt: skip
     f = report_unit(tr.objective)[1]
     n = max(1, tr.p_req_w.size)
     act_s = tr.extra.get("act_time_s", tr.wall_time_s)
@@ -213,6 +214,7 @@ def result_row(tr: Trajectory, corrected_si: float, dp_corrected_si: float | Non
         "mission": tr.mission,
         "objective": tr.objective,
         "policy": tr.policy,
+        "online": bool(online),
         "fuel_kg": tr.fuel_kg,
         "exergy_destruction_mj": tr.exergy_destruction_mj,
         "heat_exergy_mj": tr.heat_exergy_mj,
@@ -331,7 +333,6 @@ def evaluate(
     rows: list[dict] = []
     notes: dict[str, Any] = {"grid": grid, "tuned": {}, **v.record()}
     trajs: dict[tuple[str, str], list[Trajectory]] = {}
-    offline: list[str] = []  # the policies whose describe() says they are not online
     for objective in objectives:
         pt = Powertrain(v.cfg, objective=objective)
         corr = SocCorrection.from_powertrain(pt)
@@ -351,7 +352,9 @@ def evaluate(
             runs = []
             if dp is not None:
                 dp.trajectory.mission = name
-                rows.append(result_row(dp.trajectory, dp.soc_corrected, dp_j, ref_err))
+                rows.append(
+                    result_row(dp.trajectory, dp.soc_corrected, dp_j, ref_err, online=False)
+                )
                 runs.append(dp.trajectory)
             for pname in policies:
                 if pname == "dp":
@@ -371,10 +374,9 @@ def evaluate(
                 tr.wall_time_s += setup
                 tr.mission = name
                 j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
-                rows.append(result_row(tr, j, dp_j, ref_err))
+                online = pol.describe().get("online", True) is not False
+                rows.append(result_row(tr, j, dp_j, ref_err, online=online))
                 runs.append(tr)
-                if pol.describe().get("online", True) is False and tr.policy not in offline:
-                    offline.append(tr.policy)
                 if tuned:
                     notes["tuned"][f"{name}/{objective}/{pol.name}"] = tuned
                 if progress:
@@ -384,12 +386,10 @@ def evaluate(
                 _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", runs)
     for row in rows:
         row.update(v.record())
-    if offline:
-        notes["offline"] = offline
     df = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
     df.attrs["notes"] = notes
     df.to_csv(out / "results.csv", index=False)
-    leaderboard(df, offline).to_csv(out / "leaderboard.csv", index=False)
+    leaderboard(df).to_csv(out / "leaderboard.csv", index=False)
     (out / "notes.json").write_text(json.dumps(notes, indent=2))
     if figures:
         from agents.reports.evaluation import write_report

@@ -107,7 +107,7 @@ def _evaluate(p: dict[str, Any], folder: Path) -> dict[str, Any]:
         corr = SocCorrection.from_powertrain(pt)
         j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
     tr.mission = m["name"]
-    row = result_row(tr, j, None)
+    row = result_row(tr, j, None, online=p["policy"] != "dp")
     keep = ("fuel_kg", "exergy_destruction_mj", "heat_exergy_mj", "soc_final",
             "objective_value", *EVALUATE_METRICS)  # fmt: skip
     return {k: row[k] for k in keep}

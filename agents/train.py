@@ -5,11 +5,12 @@ keyed by environment id, with ``n_timesteps``, ``policy``, ``n_envs``, ``normali
 (``true``, ``false`` or rl-zoo3's string ``"{'norm_obs': True, 'norm_reward': False}"``),
 ``policy_kwargs`` (rl-zoo3's string ``"dict(net_arch=[64, 64])"`` or a mapping) and any
 keyword of the algorithm's constructor; plus ``env_kwargs`` for the environment and our
-``residual_span_kw``: when set, the agent acts through :class:`ResidualAction`
-(P_gen = P_req + r · span, r in [-1, 1], centred on power following), and the saved
-policy applies the same map (``meta.json``'s ``residual_span_w``); ``soc_feedback_band``
-(b_start, b_end) centres that residual on :func:`agents.policies.rl.soc_feedback`, a SOC
-feedback that holds the run charge-sustaining (``meta.json``'s ``soc_feedback_band``).
+``residual_span_kw``: when set, the agent acts through
+:class:`agents.policies.residual.ResidualAction` (P_gen = P_req + r · span, r in [-1, 1],
+centred on power following), and the saved policy applies the same map (its keys in
+``meta.json``); ``soc_feedback_band`` (b_start, b_end), ``soc_feedback_exponent`` and
+``soc_reference_kinetic_share`` centre that residual on a SOC feedback that holds the run
+charge-sustaining (:class:`agents.policies.residual.ResidualMap`).
 
 A run writes into ``out``:
 
@@ -40,6 +41,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.inputs import InputError, prepare_out_dir
+from agents.policies.interface import PolicyError
+from agents.policies.residual import ResidualAction, ResidualMap
 from agents.policies.rl import load_algo
 from exms_gym import ENV_ID
 from exms_gym.config import config_path, read_yaml
@@ -119,7 +122,7 @@ def load_hyperparams(algo: str, path: str | Path | None = None, env_id: str = EN
 
 # --- environments ----------------------------------------------------------------------
 def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None,
-                   residual_span_w: float | None = None, band=None):  # fmt: skip
+                   rmap: ResidualMap | None = None):  # fmt: skip
     """``n_envs`` single environments in a ``DummyVecEnv``, each seeded seed + rank."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
@@ -134,10 +137,8 @@ def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs:
         def make():
             env = gym.make(ENV_ID, objective=objective, missions=missions, powertrain=pt,
                            max_episode_steps=10**9, **env_kwargs)  # fmt: skip
-            if residual_span_w:
-                from agents.policies.rl import ResidualAction
-
-                env = ResidualAction(env, residual_span_w, band)
+            if rmap is not None:
+                env = ResidualAction(env, rmap)
             env = Monitor(env)
             env.reset(seed=seed + rank)
             env.action_space.seed(seed + rank)
@@ -157,7 +158,7 @@ class DPGapCallback(BaseCallback):
     keep the best model in ``best_dir``."""
 
     def __init__(self, pt, mission: str, dp_cost: float, eval_freq: int, best_dir: Path | None,
-                 residual_span_w: float | None = None, band=None, verbose: int = 0):  # fmt: skip
+                 rmap: ResidualMap | None = None, verbose: int = 0):  # fmt: skip
         super().__init__(verbose)
         from agents.policies.rollout import make_env
         from exms_gym.soc_correction import SocCorrection
@@ -165,7 +166,7 @@ class DPGapCallback(BaseCallback):
         self.pt, self.mission, self.dp_cost = pt, mission, float(dp_cost)
         self.eval_freq = int(eval_freq)
         self.best_dir = best_dir
-        self.residual_span_w, self.band = residual_span_w, band
+        self.rmap = rmap
         self.env = make_env(pt, mission)
         self.corr = SocCorrection.from_powertrain(pt)
         self.best_gap = float("inf")
@@ -185,8 +186,7 @@ class DPGapCallback(BaseCallback):
         venv = self.model.get_env()
         norm: Any = venv if hasattr(venv, "obs_rms") else None  # a VecNormalize
         pol = RLPolicy.from_model(self.model, norm, objective=self.pt.objective,
-                                  residual_span_w=self.residual_span_w, pt=self.pt,
-                                  band=self.band)  # fmt: skip
+                                  rmap=self.rmap, pt=self.pt)  # fmt: skip
         tr = simulate(pol, self.env)
         j = float(self.corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
         gap = 100.0 * (j - self.dp_cost) / self.dp_cost
@@ -263,13 +263,11 @@ def train(
 
     n_envs, norm = hp["n_envs"], hp["normalize"]
     env_kwargs = dict(hp.get("env_kwargs") or {})
-    span = hp.get("residual_span_kw")
-    span_w = float(span) * 1e3 if span else None
-    band = hp.get("soc_feedback_band")
+    rmap = ResidualMap.from_hyperparams(hp)
     from exms_gym.powertrain import Powertrain
 
     pt = Powertrain(v.cfg, objective=objective, costs=env_kwargs.get("costs", "poly"))
-    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs, pt, span_w, band)
+    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs, pt, rmap)
     own = (
         "n_timesteps",
         "policy",
@@ -278,6 +276,8 @@ def train(
         "env_kwargs",
         "residual_span_kw",
         "soc_feedback_band",
+        "soc_feedback_exponent",
+        "soc_reference_kinetic_share",
     )
     kwargs = {k: v for k, v in hp.items() if k not in own}
     model_file = out / "model.zip"
@@ -311,7 +311,7 @@ def train(
 
         dp = dp_reference(pt, eval_mission, grid=dp_grid)
         dp_cost = dp.soc_corrected
-        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", span_w, band)
+        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", rmap)
         callbacks.append(gap_cb)
 
     t0 = time.perf_counter()
@@ -335,8 +335,7 @@ def train(
         "missions": missions,
         **v.record(),
         "seed": seed,
-        "residual_span_w": span_w,
-        "soc_feedback_band": list(band) if band else None,
+        **(rmap.record() if rmap is not None else {"residual_span_w": None}),
         "timesteps": int(model.num_timesteps),
         "hyperparams": _jsonable(hp),
         "command": command or " ".join(shlex.quote(a) for a in sys.argv),
@@ -381,6 +380,10 @@ def _checked_inputs(algo, objective, out, missions, timesteps, hyperparams, resu
         check_objective(objective)
     with checked("hyperparams"):
         hp = load_hyperparams(algo, hyperparams)
+    try:
+        ResidualMap.from_hyperparams(hp)
+    except PolicyError as err:
+        raise InputError("hyperparams", f"{hyperparams or algo + '.yaml'}: {err}") from None
     if timesteps is not None and (isinstance(timesteps, bool) or timesteps <= 0):
         raise InputError("timesteps", f"timesteps must be a whole number > 0, got {timesteps!r}")
     if eval_freq is not None and (isinstance(eval_freq, bool) or eval_freq < 0):

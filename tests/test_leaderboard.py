@@ -13,7 +13,6 @@ import pytest
 from agents.reports.leaderboard import (
     LEADERBOARD_COLUMNS,
     gap_color,
-    is_online,
     leaderboard,
     leaderboard_html,
 )
@@ -21,8 +20,12 @@ from agents.reports.leaderboard import (
 MPC_DP = "mpc_dp (offline DP terminal)"
 
 
+OFFLINE = {"dp", MPC_DP, "mine.py:oracle"}
+
+
 def _run(mission, policy, gap, *, band=math.nan, sustaining=True, infeasible=0, soc=0.6):
-    return {"mission": mission, "objective": "fuel", "policy": policy, "gap_to_dp_pct": gap,
+    return {"mission": mission, "objective": "fuel", "policy": policy,
+            "online": policy not in OFFLINE, "gap_to_dp_pct": gap,
             "dp_reference_error_pct": band, "soc_final": soc, "charge_sustaining": sustaining,
             "infeasible_steps": infeasible, "ms_per_step": 0.1 + len(policy) / 100,
             "fuel_kg": 1.0}  # fmt: skip
@@ -47,7 +50,7 @@ def _results() -> pd.DataFrame:
 
 
 def test_runs_rank_clean_ones_first_then_by_gap_and_the_best_online_one_is_marked():
-    board = leaderboard(_results(), offline=["mine.py:oracle"])
+    board = leaderboard(_results())
     assert tuple(board.columns) == LEADERBOARD_COLUMNS
     assert "dp" not in set(board.policy)
     assert list(zip(board.mission, board["rank"], strict=True)) == [
@@ -80,24 +83,24 @@ def test_runs_rank_clean_ones_first_then_by_gap_and_the_best_online_one_is_marke
             src.soc_final, src.infeasible_steps, src.charge_sustaining, src.ms_per_step)  # fmt: skip
 
 
-def test_without_the_offline_names_a_policy_is_online_unless_dp_or_mpc_dp():
-    from agents.policies.mpc import MPC_POLICIES
-
-    board = leaderboard(_results())
-    assert list(board[board.best].policy) == ["mine.py:oracle"]
-    assert not is_online("dp") and not is_online(MPC_POLICIES["mpc_dp"])
-    assert not is_online("mpc_dp (offline DP terminal; noise=0.2)")
-    assert is_online(MPC_POLICIES["mpc"]) and is_online("mpc (noise=0.2)")
-    assert not is_online("x", offline=["x"])
+def test_online_is_the_results_column_and_nothing_else():
+    """A run's name does not decide: the column does, for mpc_dp as for any other."""
+    res = _results()
+    res["online"] = res.policy != "ecms"
+    board = leaderboard(res)
+    assert list(board[board.best].policy) == [MPC_DP, MPC_DP]  # in "a" and in "b"
+    assert not board.set_index(["mission", "policy"]).online[("a", "ecms")]
 
 
 def test_results_without_a_needed_column_are_refused():
     with pytest.raises(ValueError, match="charge_sustaining"):
         leaderboard(_results().drop(columns=["charge_sustaining"]))
+    with pytest.raises(ValueError, match="online"):
+        leaderboard(_results().drop(columns=["online"]))
 
 
 def test_the_html_marks_the_best_row_and_colours_each_gap(html_tables):
-    board = leaderboard(_results(), offline=["mine.py:oracle"])
+    board = leaderboard(_results())
     text = leaderboard_html(board)
     (rows,) = html_tables(text)
     assert [r["policy"].lstrip("★ ") for r in rows] == list(board.policy)
@@ -177,7 +180,8 @@ def test_evaluate_writes_the_leaderboard_of_its_results(evaluated, html_tables):
         assert r.ms_per_step == pytest.approx(src.ms_per_step, rel=1e-12)
     assert not np.isnan(board.gap_to_dp_pct).any()
     # the user policy whose describe() says it is not online is named so, and not marked
-    assert json.loads((evaluated / "notes.json").read_text())["offline"] == ["oracle"]
+    assert "offline" not in json.loads((evaluated / "notes.json").read_text())
+    assert dict(zip(results.policy, results.online, strict=True))["dp"] == False  # noqa: E712
     online = dict(zip(board.policy, board.online, strict=True))
     assert online == {"oracle": False, "power_follower": True, "aecms": True}
     assert not board[board.policy == "oracle"].best.any()

@@ -253,6 +253,7 @@ def test_evaluate_runs_both_and_names_the_offline_bound(folder, monkeypatch):
                   ["fuel", "fuel=1,heat_exergy=0.5"], folder / "eval", figures=False,
                   progress=False)  # fmt: skip
     assert set(df.policy) == {"dp", "mpc", "mpc_dp (offline DP terminal)"}
+    assert set(df[~df.online.astype(bool)].policy) == {"dp", "mpc_dp (offline DP terminal)"}
     assert len(df) == 6 and df.gap_to_dp_pct.notna().all() and (df.infeasible_steps == 0).all()
     # the offline bound over a mission shorter than its horizon is the DP re-solved at every
     # step: within the grid's error of the DP (see the first test)

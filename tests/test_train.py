@@ -78,7 +78,7 @@ def test_train_save_load_evaluate_resume_and_determinism(setup):
 
     pt = Powertrain(objective="fuel")
     pa, pb = RLPolicy(a).bind(pt), RLPolicy(b).bind(pt)
-    assert pa.residual_span_w == 60e3
+    assert pa.rmap is not None and pa.rmap.span_w == 60e3
     wa = [p.detach().numpy() for p in pa.model.policy.parameters()]
     wb = [p.detach().numpy() for p in pb.model.policy.parameters()]
     assert all(np.array_equal(x, y) for x, y in zip(wa, wb, strict=True))

@@ -36,7 +36,9 @@ def train(
     eval_freq: Annotated[
         int | None, typer.Option("--eval-freq", help="Steps between DP-gap evaluations (0: off).")
     ] = None,
-    grid: Annotated[str, typer.Option("--grid", help="DP grid of the gap reference.")] = "reference",
+    grid: Annotated[
+        str, typer.Option("--grid", help="DP grid of the gap reference.")
+    ] = "reference",
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")

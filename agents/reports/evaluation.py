@@ -114,7 +114,7 @@ def write_report(out: Path, df, trajs: dict, notes: dict[str, Any]) -> Path:
         f"<h2>Method</h2><p>{html.escape(METHOD)}</p>",
         "<h2>Leaderboard</h2>",
         f"<p>{html.escape(RANKING_RULE)}</p>",
-        leaderboard_html(leaderboard(df, notes.get("offline", ()))),
+        leaderboard_html(leaderboard(df)),
         "<h2>Results</h2>",
         html.table(df),
     ]

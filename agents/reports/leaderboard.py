@@ -10,24 +10,21 @@ are charge-sustaining and have no infeasible step rank ahead of the others (a ru
 broke a limit of the model or drifted off charge is not a like-for-like comparison with
 the DP), then by the gap to the DP, lowest first; a run without a gap (no DP reference)
 ranks last. ``best`` marks the first online policy of each cell that is charge-sustaining
-with no infeasible step; no row of a cell is marked when no online run qualifies. Not
-online: the DP itself, ``mpc_dp`` (it reads the offline DP's cost-to-go; its rows are
-named ``mpc_dp (offline DP terminal...)``) and any policy named in ``offline`` (those
-whose ``describe()`` says ``online: False``). Rows are sorted by mission, objective (both
-alphabetically), then rank.
+with no infeasible step; no row of a cell is marked when no online run qualifies. Whether a
+run is online is ``results.csv``'s ``online`` column, which the evaluation takes from each
+policy's ``describe()`` (``mpc_dp``, reading the offline DP's cost-to-go, is not). Rows
+are sorted by mission, objective (both alphabetically), then rank.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 
 import pandas as pd
 
 from agents.reports import html
 
-__all__ = ["LEADERBOARD_COLUMNS", "RANKING_RULE", "gap_color", "is_online", "leaderboard",
-           "leaderboard_html"]  # fmt: skip
+__all__ = ["LEADERBOARD_COLUMNS", "RANKING_RULE", "gap_color", "leaderboard", "leaderboard_html"]
 
 RANKING_RULE = (
     "Within each mission and objective, the runs that are charge-sustaining (|SOC_f − "
@@ -45,24 +42,15 @@ LEADERBOARD_COLUMNS = (
     "infeasible_steps", "ms_per_step",
 )  # fmt: skip
 #: the columns of ``results.csv`` the leaderboard reads
-_NEEDED = ("mission", "objective", "policy", "gap_to_dp_pct", "dp_reference_error_pct",
+_NEEDED = ("mission", "objective", "policy", "online", "gap_to_dp_pct", "dp_reference_error_pct",
            "soc_final", "charge_sustaining", "infeasible_steps", "ms_per_step")  # fmt: skip
-#: the start of the name of every ``mpc_dp`` run (agents.policies.mpc.MPC_POLICIES)
-_MPC_DP = "mpc_dp ("
 
 
-def is_online(policy: str, offline: Iterable[str] = ()) -> bool:
-    """Whether a policy's run is an online result: not the DP, not ``mpc_dp`` (whatever its
-    settings) and not among ``offline``."""
-    return policy != "dp" and not policy.startswith(_MPC_DP) and policy not in set(offline)
-
-
-def leaderboard(results: pd.DataFrame, offline: Iterable[str] = ()) -> pd.DataFrame:
+def leaderboard(results: pd.DataFrame) -> pd.DataFrame:
     """The ranked runs of ``results`` (``results.csv``), :data:`LEADERBOARD_COLUMNS`.
 
     Args:
         results: one row per run, the DP's among them or not.
-        offline: names of further policies that are not online results.
 
     Raises:
         ValueError: ``results`` lacks a column the leaderboard reads.
@@ -70,7 +58,6 @@ def leaderboard(results: pd.DataFrame, offline: Iterable[str] = ()) -> pd.DataFr
     missing = [c for c in _NEEDED if c not in results.columns]
     if missing:
         raise ValueError(f"the results have no column {', '.join(missing)}")
-    offline = set(offline)
     d = results[results["policy"] != "dp"]
     gap = d["gap_to_dp_pct"].astype(float)
     band = d["dp_reference_error_pct"].astype(float)
@@ -79,7 +66,7 @@ def leaderboard(results: pd.DataFrame, offline: Iterable[str] = ()) -> pd.DataFr
         "mission": d["mission"].astype(str),
         "objective": d["objective"].astype(str),
         "policy": d["policy"].astype(str),
-        "online": [is_online(p, offline) for p in d["policy"]],
+        "online": d["online"].astype(bool),
         "gap_to_dp_pct": gap,
         "reference_band_pct": band,
         "within_band": pd.array([None if math.isnan(g) or math.isnan(b) else bool(g >= -b)
