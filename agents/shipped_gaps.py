@@ -8,6 +8,11 @@ and returns each policy's SOC-corrected gap; :func:`refresh` writes the gaps bac
 the ``meta.json`` files with the evaluation that produced them:
 
     python -m agents.shipped_gaps          # re-measure every shipped policy, rewrite meta.json
+    python -m agents.shipped_gaps --ship   # first ship what `exms train --out` left there
+
+:func:`ship` turns a training folder into a shipped one: the model the evaluation
+callback kept (``best/``) replaces the final one, and the rest of training (checkpoints,
+TensorBoard logs, SAC's replay buffer) goes.
 
 The training-time gaps of ``meta.json`` (``final_eval``, ``eval_history``,
 ``best_gap_to_dp_pct``) are the stored SOC-corrected costs of the callback's evaluations
@@ -31,7 +36,15 @@ import pandas as pd
 
 from agents.policies.rl import SHIPPED_DIR
 
-__all__ = ["measure", "refresh", "shipped_folders"]
+__all__ = ["HELD_OUT_MISSIONS", "measure", "refresh", "ship", "shipped_folders"]
+
+#: the missions no shipped policy is trained on (docs/modelling.md §10.7)
+HELD_OUT_MISSIONS = ("munson", "munson-slope-aux40", "udds", "hwfet", "random-101",
+                     "random-102", "random-103", "random-104", "random-105")  # fmt: skip
+SHIPPED_NOTE = (
+    "the model with the smallest SOC-corrected gap to the DP seen by the "
+    "evaluation callback (every eval_freq steps on the evaluation mission)"
+)
 
 # the shipped model's fresh cost against its stored training-time one, relative
 REPRODUCED_RTOL = 1e-9
@@ -130,7 +143,45 @@ def refresh(folders: list[Path] | None = None) -> pd.DataFrame:
     return got
 
 
+def ship(folder: str | Path) -> Path:
+    """Make a training folder (``exms train --out``) a shipped policy, in place.
+
+    Raises:
+        FileNotFoundError: the folder has no ``best/model.zip`` (trained without the
+            evaluation callback, or shipped already).
+        ValueError: a held-out mission is among its training missions.
+    """
+    import shutil
+
+    folder = Path(folder)
+    best = folder / "best"
+    if not (best / "model.zip").is_file():
+        raise FileNotFoundError(f"{folder}: no best/model.zip to ship")
+    file = folder / "meta.json"
+    meta: dict[str, Any] = json.loads(file.read_text())
+    trained_on = sorted(set(meta.get("missions", [])) & set(HELD_OUT_MISSIONS))
+    if trained_on:
+        raise ValueError(f"{folder}: trained on held-out missions {', '.join(trained_on)}")
+    for name in ("model.zip", "vecnormalize.pkl"):
+        (folder / name).unlink(missing_ok=True)
+        if (best / name).is_file():
+            shutil.move(best / name, folder / name)
+    for name in ("best", "checkpoints", "tb"):
+        shutil.rmtree(folder / name, ignore_errors=True)
+    (folder / "replay_buffer.pkl").unlink(missing_ok=True)
+    meta["shipped"] = SHIPPED_NOTE
+    meta["held_out_missions"] = list(HELD_OUT_MISSIONS)
+    file.write_text(json.dumps(meta, indent=2) + "\n")
+    return folder
+
+
 if __name__ == "__main__":
+    import sys
+
+    if "--ship" in sys.argv[1:]:
+        for f in shipped_folders():
+            if (f / "best").is_dir():
+                print(f"shipped {ship(f)}")
     table = refresh()
     for r in table.itertuples():
         print(f"{Path(r.folder).name:>24}: gap {r.gap_pct:+.2f} % ({r.command})")

@@ -5,12 +5,11 @@ keyed by environment id, with ``n_timesteps``, ``policy``, ``n_envs``, ``normali
 (``true``, ``false`` or rl-zoo3's string ``"{'norm_obs': True, 'norm_reward': False}"``),
 ``policy_kwargs`` (rl-zoo3's string ``"dict(net_arch=[64, 64])"`` or a mapping) and any
 keyword of the algorithm's constructor; plus ``env_kwargs`` for the environment and our
-``residual_span_kw``: when set, the agent acts through
-:class:`agents.policies.residual.ResidualAction` (P_gen = P_req + r · span, r in [-1, 1],
-centred on power following), and the saved policy applies the same map (its keys in
-``meta.json``); ``soc_feedback_band`` (b_start, b_end), ``soc_feedback_exponent`` and
-``soc_reference_kinetic_share`` centre that residual on a SOC feedback that holds the run
-charge-sustaining (:class:`agents.policies.residual.ResidualMap`).
+``action_map`` (ours, not rl-zoo3's): when set, the agent acts through
+:class:`agents.policies.action_maps.MappedAction`, a residual on power following
+(``kind: residual``) or the equivalence factor of ECMS (``kind: equivalence``), each centred
+on a SOC feedback that holds the run charge-sustaining, and the saved policy applies the
+same map (``meta.json``'s ``action_map``; :mod:`agents.policies.action_maps`).
 
 A run writes into ``out``:
 
@@ -41,8 +40,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.inputs import InputError, prepare_out_dir
+from agents.policies import action_maps
 from agents.policies.interface import PolicyError
-from agents.policies.residual import ResidualAction, ResidualMap
 from agents.policies.rl import load_algo
 from exms_gym import ENV_ID
 from exms_gym.config import config_path, read_yaml
@@ -122,7 +121,7 @@ def load_hyperparams(algo: str, path: str | Path | None = None, env_id: str = EN
 
 # --- environments ----------------------------------------------------------------------
 def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None,
-                   rmap: ResidualMap | None = None):  # fmt: skip
+                   amap: action_maps.ActionMap | None = None):  # fmt: skip
     """``n_envs`` single environments in a ``DummyVecEnv``, each seeded seed + rank."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
@@ -137,8 +136,8 @@ def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs:
         def make():
             env = gym.make(ENV_ID, objective=objective, missions=missions, powertrain=pt,
                            max_episode_steps=10**9, **env_kwargs)  # fmt: skip
-            if rmap is not None:
-                env = ResidualAction(env, rmap)
+            if amap is not None:
+                env = action_maps.MappedAction(env, amap)
             env = Monitor(env)
             env.reset(seed=seed + rank)
             env.action_space.seed(seed + rank)
@@ -158,7 +157,7 @@ class DPGapCallback(BaseCallback):
     keep the best model in ``best_dir``."""
 
     def __init__(self, pt, mission: str, dp_cost: float, eval_freq: int, best_dir: Path | None,
-                 rmap: ResidualMap | None = None, verbose: int = 0):  # fmt: skip
+                 amap: action_maps.ActionMap | None = None, verbose: int = 0):  # fmt: skip
         super().__init__(verbose)
         from agents.policies.rollout import make_env
         from exms_gym.soc_correction import SocCorrection
@@ -166,7 +165,7 @@ class DPGapCallback(BaseCallback):
         self.pt, self.mission, self.dp_cost = pt, mission, float(dp_cost)
         self.eval_freq = int(eval_freq)
         self.best_dir = best_dir
-        self.rmap = rmap
+        self.amap = amap
         self.env = make_env(pt, mission)
         self.corr = SocCorrection.from_powertrain(pt)
         self.best_gap = float("inf")
@@ -186,7 +185,7 @@ class DPGapCallback(BaseCallback):
         venv = self.model.get_env()
         norm: Any = venv if hasattr(venv, "obs_rms") else None  # a VecNormalize
         pol = RLPolicy.from_model(self.model, norm, objective=self.pt.objective,
-                                  rmap=self.rmap, pt=self.pt)  # fmt: skip
+                                  amap=self.amap, pt=self.pt)  # fmt: skip
         tr = simulate(pol, self.env)
         j = float(self.corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
         gap = 100.0 * (j - self.dp_cost) / self.dp_cost
@@ -263,21 +262,18 @@ def train(
 
     n_envs, norm = hp["n_envs"], hp["normalize"]
     env_kwargs = dict(hp.get("env_kwargs") or {})
-    rmap = ResidualMap.from_hyperparams(hp)
+    amap = action_maps.from_hyperparams(hp, objective)
     from exms_gym.powertrain import Powertrain
 
     pt = Powertrain(v.cfg, objective=objective, costs=env_kwargs.get("costs", "poly"))
-    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs, pt, rmap)
+    venv, pt = make_train_env(objective, missions, n_envs, seed, env_kwargs, pt, amap)
     own = (
         "n_timesteps",
         "policy",
         "n_envs",
         "normalize",
         "env_kwargs",
-        "residual_span_kw",
-        "soc_feedback_band",
-        "soc_feedback_exponent",
-        "soc_reference_kinetic_share",
+        "action_map",
     )
     kwargs = {k: v for k, v in hp.items() if k not in own}
     model_file = out / "model.zip"
@@ -311,7 +307,7 @@ def train(
 
         dp = dp_reference(pt, eval_mission, grid=dp_grid)
         dp_cost = dp.soc_corrected
-        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", rmap)
+        gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", amap)
         callbacks.append(gap_cb)
 
     t0 = time.perf_counter()
@@ -335,7 +331,7 @@ def train(
         "missions": missions,
         **v.record(),
         "seed": seed,
-        **(rmap.record() if rmap is not None else {"residual_span_w": None}),
+        "action_map": amap.record() if amap is not None else None,
         "timesteps": int(model.num_timesteps),
         "hyperparams": _jsonable(hp),
         "command": command or " ".join(shlex.quote(a) for a in sys.argv),
@@ -381,7 +377,7 @@ def _checked_inputs(algo, objective, out, missions, timesteps, hyperparams, resu
     with checked("hyperparams"):
         hp = load_hyperparams(algo, hyperparams)
     try:
-        ResidualMap.from_hyperparams(hp)
+        action_maps.from_hyperparams(hp, objective)
     except PolicyError as err:
         raise InputError("hyperparams", f"{hyperparams or algo + '.yaml'}: {err}") from None
     if timesteps is not None and (isinstance(timesteps, bool) or timesteps <= 0):

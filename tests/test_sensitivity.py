@@ -316,7 +316,7 @@ def test_the_kept_studies_say_what_the_readme_says(profile):
 
     from agents.reports.sensitivity import NO_FLIP
 
-    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "sensitivity" / profile
+    folder = Path(__file__).resolve().parents[1] / "agents" / "data" / "sensitivity" / profile
     frame = pd.read_csv(folder / "findings.csv")
     # every verdict is the criterion applied to the value, as the findings module does
     for r in frame.to_dict("records"):
@@ -344,7 +344,7 @@ def test_the_kept_studies_say_what_the_readme_says(profile):
     assert "c_gen" in set(t_gen["parameter"])
 
 
-KEPT = Path(__file__).resolve().parents[1] / "docs" / "results" / "sensitivity"
+KEPT = Path(__file__).resolve().parents[1] / "agents" / "data" / "sensitivity"
 
 
 @pytest.mark.parametrize("profile", ["m_atv", "m_atv-paper"])

@@ -8,6 +8,7 @@ import json
 
 import pytest
 
+from agents.policies import action_maps
 from agents.policies.rl import RLPolicy
 from agents.policies.rollout import make_env, simulate
 from agents.shipped_gaps import shipped_folders
@@ -20,7 +21,8 @@ MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
 @pytest.mark.parametrize("folder", shipped_folders(), ids=lambda f: f.name)
 def test_shipped_policy_sustains_charge_on_the_munson_missions(folder):
     meta = json.loads((folder / "meta.json").read_text())
-    assert meta["soc_feedback_band"] is not None, folder.name
+    amap = action_maps.from_meta(meta)
+    assert amap is not None and amap.feedback is not None, folder.name
     pt = Powertrain(objective=meta["objective"])
     pol = RLPolicy(folder).bind(pt)
     for mission in MUNSON:

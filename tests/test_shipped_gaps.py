@@ -61,3 +61,35 @@ def test_refresh_says_when_the_model_was_trained_on_an_earlier_one(tmp_path, mon
         costs = [h["cost_soc_corrected"] for h in got["eval_history"]]
         assert costs == [h["cost_soc_corrected"] for h in meta["eval_history"]]
         assert got["gap_evaluation"]["vehicle_config"]
+
+
+def test_ship_promotes_the_kept_model_and_drops_the_rest_of_training(tmp_path):
+    from agents.shipped_gaps import HELD_OUT_MISSIONS, ship
+
+    folder = tmp_path / "ppo-fuel"
+    (folder / "best").mkdir(parents=True)
+    (folder / "checkpoints").mkdir()
+    (folder / "tb").mkdir()
+    (folder / "model.zip").write_bytes(b"final")
+    (folder / "vecnormalize.pkl").write_bytes(b"final-norm")
+    (folder / "replay_buffer.pkl").write_bytes(b"buffer")
+    (folder / "best" / "model.zip").write_bytes(b"best")
+    (folder / "best" / "vecnormalize.pkl").write_bytes(b"best-norm")
+    (folder / "meta.json").write_text(json.dumps({"missions": ["munson-slope", "random-1"]}))
+    ship(folder)
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "meta.json",
+        "model.zip",
+        "vecnormalize.pkl",
+    ]
+    assert (folder / "model.zip").read_bytes() == b"best"
+    assert (folder / "vecnormalize.pkl").read_bytes() == b"best-norm"
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["held_out_missions"] == list(HELD_OUT_MISSIONS) and "smallest" in meta["shipped"]
+    with pytest.raises(FileNotFoundError, match="best"):
+        ship(folder)  # shipped already
+    (folder / "best").mkdir()
+    (folder / "best" / "model.zip").write_bytes(b"x")
+    (folder / "meta.json").write_text(json.dumps({"missions": ["munson-slope", "udds"]}))
+    with pytest.raises(ValueError, match="udds"):
+        ship(folder)

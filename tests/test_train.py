@@ -20,7 +20,7 @@ ExergyHEV-v0:
   batch_size: 64
   n_epochs: 2
   policy_kwargs: "dict(net_arch=[16, 16])"
-  residual_span_kw: 60
+  action_map: {kind: residual, span_kw: 60}
 """
 
 
@@ -78,7 +78,7 @@ def test_train_save_load_evaluate_resume_and_determinism(setup):
 
     pt = Powertrain(objective="fuel")
     pa, pb = RLPolicy(a).bind(pt), RLPolicy(b).bind(pt)
-    assert pa.rmap is not None and pa.rmap.span_w == 60e3
+    assert pa.amap is not None and pa.amap.span_w == 60e3
     wa = [p.detach().numpy() for p in pa.model.policy.parameters()]
     wb = [p.detach().numpy() for p in pb.model.policy.parameters()]
     assert all(np.array_equal(x, y) for x, y in zip(wa, wb, strict=True))

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.policies import action_maps
 from agents.policies.interface import Policy, PolicyError, PolicyInput
-from agents.policies.residual import ResidualMap
 from exms_gym.config import shipped_path
 
 __all__ = [
@@ -83,19 +83,19 @@ class RLPolicy(Policy):
                 self.obs_norm = pickle.load(f)  # our own VecNormalize statistics
         self.deterministic = bool(deterministic)
         self.path: Path | None = model_file
-        self.rmap = ResidualMap.from_meta(self.meta)
+        self.amap = action_maps.from_meta(self.meta)
         self.pt = None
         self._soc0: float | None = None
 
     @classmethod
     def from_model(cls, model, obs_norm=None, name: str = "rl", objective: str = "fuel",
-                   rmap: ResidualMap | None = None, pt=None):  # fmt: skip
+                   amap: action_maps.ActionMap | None = None, pt=None):  # fmt: skip
         """Wrap a model in memory (used during training by the evaluation callback)."""
         self = cls.__new__(cls)
         self.model, self.obs_norm = model, obs_norm
         self.meta, self.algo, self.name, self.objective = {}, "", name, objective
         self.deterministic, self.path = True, None
-        self.rmap, self.pt, self._soc0 = rmap, pt, None
+        self.amap, self.pt, self._soc0 = amap, pt, None
         return self
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -114,13 +114,13 @@ class RLPolicy(Policy):
             obs = self.obs_norm.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         a = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
-        if self.rmap is None:
+        if self.amap is None:
             return a
         if self.pt is None:
-            raise PolicyError(f"{self.name}: residual actions need bind(powertrain) first")
+            raise PolicyError(f"{self.name}: mapped actions need bind(powertrain) first")
         if inp.k == 0 or self._soc0 is None:
             self._soc0 = float(inp.soc)
-        return self.rmap.action(self.pt, inp.obs, self._soc0, inp.p_req_w, a)
+        return self.amap.action(self.pt, inp, self._soc0, a)
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "algo": self.algo, "path": str(self.path)}

@@ -2,8 +2,8 @@
 report.
 
 The study (``exms sensitivity``, :mod:`agents.sensitivity`) takes far longer than the
-report, so the tables of the studies around the shipped profiles are kept in the
-repository, ``docs/results/sensitivity/<profile>/`` (:data:`KEPT_STUDIES`; docs/modelling.md
+report, so the tables of the studies around the shipped profiles are shipped with the
+package, ``agents/data/sensitivity/<profile>/`` (:data:`KEPT_STUDIES`; docs/modelling.md
 §12.2 says how they are refreshed). :func:`kept_study_section` shows a kept study as
 :func:`agents.reports.sensitivity.sensitivity_section` does, after copying its tables into
 the report's folder and drawing its tornado charts there from its ``findings.csv``, so
@@ -27,13 +27,14 @@ import pandas as pd
 
 from agents.reports import html
 from agents.reports.sensitivity import sensitivity_section, tornado_figure, tornado_table
+from exms_gym.config import shipped_path
 from exms_gym.digest import files_digest
 
 __all__ = ["KEPT_FILES", "KEPT_STUDIES", "KeptStudy", "kept_study_section", "other_model",
            "read_findings_csv"]  # fmt: skip
 
 #: where the kept studies are, one folder per profile
-KEPT_STUDIES = Path(__file__).resolve().parents[2] / "docs" / "results" / "sensitivity"
+KEPT_STUDIES = shipped_path("agents", "data", "sensitivity")
 #: the files of a kept study (the CSV and JSON outputs of ``exms sensitivity``, less
 #: ``tornado.csv``, which its ``findings.csv`` gives); ``variants.csv`` may be missing
 KEPT_FILES = ("sensitivity.json", "findings.csv", "flips.csv", "flip_summary.csv",
@@ -85,7 +86,7 @@ def read_findings_csv(path: str | Path) -> pd.DataFrame:
 
 def _command(profile: str) -> str:
     return (f"exms sensitivity --out reports/sensitivity-{profile} --vehicle {profile}, then "
-            f"copy its CSV and JSON files into docs/results/sensitivity/{profile}/")  # fmt: skip
+            f"copy its CSV and JSON files into agents/data/sensitivity/{profile}/")  # fmt: skip
 
 
 def other_model(recorded: Mapping[str, Any], config_digest: str, model_version: str) -> list[str]:

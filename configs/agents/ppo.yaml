@@ -1,30 +1,38 @@
 # PPO hyperparameters for ExergyHEV-v0 (rl-zoo3 format: keyed by environment id).
-# Short runs on 2 shared CPU cores; one episode is one mission of 1,800 steps.
-# Training-only shaping: a quadratic SOC term (weight 5) and initial SOC drawn in
-# [0.5, 0.7]; evaluation always uses the environment's defaults (cost + terminal term).
-# residual_span_kw (ours, not rl-zoo3's): the agent commands P_gen = P_req + r * 60 kW,
-# r in [-1, 1], centred on power following. With the environment's absolute action
-# (P_gen over [0, 237 kW]) PPO charged to SOC_max, where every command above P_req is
-# clipped to the same point, and learned nothing in 150k steps (gap +12 % on
-# munson-slope with log_std_init -1.5 and 0).
+# One episode is one mission of 1,800 steps. Training-only: the initial SOC drawn in
+# [0.5, 0.7]; evaluation always starts from the environment's SOC_0.
+#
+# action_map (ours, not rl-zoo3's; agents/policies/action_maps.py, docs/modelling.md §10.6):
+# the agent sets the ECMS equivalence factor s = s0 * gain^(r + c), r in [-1, 1] its action
+# and c a SOC feedback (band narrowing from 0.1 to 0.01, reference lowered by 0.4 of the
+# kinetic energy's charge); s0 is the objective's factor of configs/agents/aecms.yaml.
+# gain 1.15 and kinetic share 0.4: with r = 0 on munson-slope and random-1..8 (quick grid)
+# the least mean gap over the three objectives with every |SOC_f - SOC_0| <= 0.02 (fuel
+# +0.04 %, exergy destruction +0.49 %, heat exergy +0.30 %; gains 1.05-1.3, shares 0 and 0.4).
+# Earlier actions: the absolute command (P_gen over [0, 237 kW]) charged to SOC_max and
+# learned nothing in 150k steps (+12 % on munson-slope); a residual on power following
+# (kind: residual, 60-80 kW spans) stayed at the power follower's cost on heat exergy
+# (+3.7 to +4.9 %), whose optimum alternates between idle and 30-90 kW.
+# learning_rate 1e-4 and log_std_init -2: with 3e-4 and -0.5 the gap drifted up from
+# its start as training went on (0.37 % to 0.66 % over 100k steps on heat exergy).
 ExergyHEV-v0:
-  n_timesteps: 150000
+  n_timesteps: 100000
   policy: "MlpPolicy"
   n_envs: 4
   normalize: "{'norm_obs': True, 'norm_reward': True}"
-  n_steps: 512
+  n_steps: 2048
   batch_size: 256
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: 1.0e-3
+  learning_rate: 1.0e-4
   ent_coef: 0.0
   clip_range: 0.2
-  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-0.5)"
-  residual_span_kw: 60
-  # ours: the residual centred on a charge-sustaining SOC feedback whose band narrows
-  # from 0.1 to 0.01 over the mission (docs/modelling.md §10.6)
-  soc_feedback_band: [0.1, 0.01]
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0)"
+  action_map:
+    kind: equivalence
+    gain: 1.15
+    soc_feedback_band: [0.1, 0.01]
+    soc_reference_kinetic_share: 0.4
   env_kwargs:
-    reward_weights: {cost: 1.0, soc: 5.0, terminal: 1.0}
     soc_initial: [0.5, 0.7]

@@ -1,6 +1,9 @@
 # SAC hyperparameters for ExergyHEV-v0 (rl-zoo3 format: keyed by environment id).
+# One episode is one mission of 1,800 steps. Training-only: the initial SOC drawn in
+# [0.5, 0.7]; evaluation always starts from the environment's SOC_0.
+# action_map: the same as PPO's (configs/agents/ppo.yaml, docs/modelling.md §10.6).
 ExergyHEV-v0:
-  n_timesteps: 60000
+  n_timesteps: 40000
   policy: "MlpPolicy"
   n_envs: 1
   normalize: "{'norm_obs': True, 'norm_reward': False}"
@@ -14,10 +17,10 @@ ExergyHEV-v0:
   gradient_steps: 1
   ent_coef: "auto"
   policy_kwargs: "dict(net_arch=[64, 64])"
-  residual_span_kw: 60
-  # ours: the residual centred on a charge-sustaining SOC feedback whose band narrows
-  # from 0.1 to 0.01 over the mission (docs/modelling.md §10.6)
-  soc_feedback_band: [0.1, 0.01]
+  action_map:
+    kind: equivalence
+    gain: 1.15
+    soc_feedback_band: [0.1, 0.01]
+    soc_reference_kinetic_share: 0.4
   env_kwargs:
-    reward_weights: {cost: 1.0, soc: 5.0, terminal: 1.0}
     soc_initial: [0.5, 0.7]
