@@ -58,8 +58,8 @@ __all__ = [
     "result_row",
 ]
 
-BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac", "mpc",
-                    "mpc_dp")  # fmt: skip
+BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac",
+                    "rl_prior", "mpc", "mpc_dp")  # fmt: skip
 RESULT_COLUMNS = (
     "mission", "objective", "policy", "online", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
     "soc_final", "soc_deviation", "charge_sustaining", "objective_value",
@@ -156,7 +156,8 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
     """A policy by name (see :data:`BUILTIN_POLICIES`, except ``dp``) or a model file.
 
     ``ecms`` is tuned on ``mission`` by bisection (its factor goes into ``tuned``);
-    ``ppo``/``sac`` load the shipped model of ``pt.objective``; ``mpc`` previews the
+    ``ppo``/``sac`` load the shipped model of ``pt.objective``; ``rl_prior`` is the shipped
+    PPO model's action map with the agent's action held at 0; ``mpc`` previews the
     mission's demand, ``mpc_dp`` also solves its offline DP for the terminal cost (not an
     online result: its rows are named ``mpc_dp (offline DP terminal)``).
     """
@@ -185,6 +186,13 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
         if not (folder / "model.zip").is_file():
             raise PolicyError(f"no shipped {name.upper()} model for {pt.objective} ({folder})")
         return RLPolicy(folder).bind(pt)
+    if name == "rl_prior":
+        from agents.policies.action_maps import MapPolicy
+
+        pol = RLPolicy(shipped_policy_dir("ppo", pt.objective))
+        if pol.amap is None:
+            raise PolicyError(f"the shipped PPO model for {pt.objective} acts without a map")
+        return MapPolicy(pt, pol.amap)
     if is_user_policy(name):
         return load_user_policy(name, pt)
     if name.endswith(".zip") or Path(name).is_dir():
@@ -243,11 +251,12 @@ def _check_policies(policies: list[str], objectives: list[str]) -> None:
     for i, name in enumerate(policies):
         if name in policies[:i]:
             raise InputError("policies", f"policy {name!r} is given twice")
-        if name in ("ppo", "sac"):
+        if name in ("ppo", "sac", "rl_prior"):
+            algo = "ppo" if name == "rl_prior" else name
             for objective in objectives:
-                model = shipped_policy_dir(name, objective) / "model.zip"
+                model = shipped_policy_dir(algo, objective) / "model.zip"
                 if not model.is_file():
-                    raise InputError("policies", f"no shipped {name.upper()} model for "
+                    raise InputError("policies", f"no shipped {algo.upper()} model for "
                                      f"{objective} ({model})")  # fmt: skip
         elif is_user_policy(name):
             where = name.rsplit(":", 1)[0]

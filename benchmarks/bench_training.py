@@ -33,6 +33,7 @@ def _map_alone_gap(pt, dp_cost: float) -> tuple[float, float]:
     amap = action_maps.from_hyperparams(load_hyperparams("ppo"), OBJECTIVE)
     if amap is None:
         raise SystemExit("configs/agents/ppo.yaml sets no action_map")
+    shipped: action_maps.ActionMap = amap
 
     class MapAlone(Policy):
         name = "map alone"
@@ -42,7 +43,7 @@ def _map_alone_gap(pt, dp_cost: float) -> tuple[float, float]:
 
         def act(self, inp):
             self.soc0 = inp.soc if self.soc0 is None else self.soc0
-            return amap.action(pt, inp, self.soc0, np.zeros(1))
+            return shipped.action(pt, inp, self.soc0, np.zeros(1))
 
     tr = simulate(MapAlone(), make_env(pt, MISSION))
     j = float(SocCorrection.from_powertrain(pt).corrected(tr.objective_value, tr.soc_final,

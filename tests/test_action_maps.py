@@ -159,3 +159,28 @@ def test_the_wrapper_applies_the_map_at_the_state_the_step_starts_from(pt, kind)
             checked += 1
         soc, tg = float(step["soc"]), float(step["t_gen_c"])
     assert checked >= 3
+
+
+def test_rl_prior_is_the_shipped_ppo_map_with_the_action_held_at_zero():
+    """``exms evaluate``'s rl_prior: the map of the shipped PPO model, r = 0 at every step,
+    so that its run is the learned policy's starting point."""
+    from agents.evaluate import make_policy
+    from agents.policies.rl import RLPolicy, shipped_policy_dir
+    from agents.policies.rollout import make_env, simulate
+
+    pt = Powertrain(objective="fuel")
+    pol = make_policy("rl_prior", pt, "munson-slope")
+    assert isinstance(pol, am.MapPolicy) and pol.name == "rl_prior"
+    shipped = RLPolicy(shipped_policy_dir("ppo", "fuel")).amap
+    assert pol.amap == shipped and pol.describe()["action_map"] == shipped.record()
+    tr = simulate(pol, make_env(pt, "munson-slope"))
+    # the same run, step by step, from the map at r = 0
+    env = make_env(pt, "munson-slope")
+    obs, info = env.reset()
+    soc, tg, soc0 = info["soc"], info["t_gen_c"], info["soc"]
+    for k in range(60):
+        inp = PolicyInput(k, float(k), soc, tg, env.unwrapped.p_req_w, 1.0, obs)
+        a = shipped.action(pt, inp, soc0, [0.0])
+        assert float(a[0]) == pytest.approx(float(tr.action[k]), abs=1e-7), k
+        obs, _, _, _, step = env.step(a)
+        soc, tg = step["soc"], step["t_gen_c"]

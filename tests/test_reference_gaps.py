@@ -21,7 +21,7 @@ from exms_gym.objectives import OBJECTIVES
 
 MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
 #: every online policy of the bench (mpc_dp takes the offline DP's cost-to-go: not online)
-ONLINE = ("thermostat", "power_follower", "ecms", "aecms", "mpc", "ppo", "sac")
+ONLINE = ("thermostat", "power_follower", "ecms", "aecms", "mpc", "ppo", "sac", "rl_prior")
 
 
 #: the mission whose gaps are measured here (three reference-grid solves of about 40 s)

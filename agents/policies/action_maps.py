@@ -37,9 +37,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.policies.interface import PolicyError, PolicyInput
+from agents.policies.interface import Policy, PolicyError, PolicyInput
 
-__all__ = ["KINDS", "EquivalenceMap", "MappedAction", "ResidualMap", "SocFeedback",
+__all__ = ["KINDS", "EquivalenceMap", "MapPolicy", "MappedAction", "ResidualMap", "SocFeedback",
            "from_hyperparams", "from_meta"]  # fmt: skip
 
 KINDS = ("residual", "equivalence")
@@ -287,3 +287,26 @@ class MappedAction(gym.Wrapper):
             self._inp = PolicyInput(k, float(k), float(info["soc"]), float(info["t_gen_c"]),
                                     u.p_req_w, 1.0, obs)  # fmt: skip
         return out
+
+
+class MapPolicy(Policy):
+    """An action map with the agent's action held at r = 0: where a learned policy starts
+    from, and so the baseline that tells what its learning adds (``rl_prior`` in
+    ``exms evaluate``, the map of the shipped PPO model of the objective)."""
+
+    name = "rl_prior"
+
+    def __init__(self, pt, amap: ActionMap):
+        self.pt, self.objective, self.amap = pt, pt.objective, amap
+        self._soc0: float | None = None
+
+    def reset(self, *, seed: int | None = None) -> None:
+        self._soc0 = None
+
+    def act(self, inp: PolicyInput) -> np.ndarray:
+        if inp.k == 0 or self._soc0 is None:
+            self._soc0 = float(inp.soc)
+        return self.amap.action(self.pt, inp, self._soc0, np.zeros(1))
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), "action_map": self.amap.record()}

@@ -21,6 +21,6 @@ ExergyHEV-v0:
     kind: equivalence
     gain: 1.15
     soc_feedback_band: [0.1, 0.01]
-    soc_reference_kinetic_share: 0.4
+    soc_reference_kinetic_share: 0.3
   env_kwargs:
     soc_initial: [0.5, 0.7]
