@@ -43,11 +43,13 @@ def test_the_band_narrows_from_start_to_end_with_its_exponent(pt):
             assert fb.centre(pt, _inp(0.6 + b / 2, 0.0, tau), 0.6) == pytest.approx(-0.5, rel=1e-9)
 
 
-def test_beyond_the_band_no_residual_moves_the_genset_off_charge_sustaining(pt):
+@pytest.mark.parametrize("kind", am.KINDS)
+def test_beyond_the_band_no_action_moves_the_genset_off_charge_sustaining(pt, kind):
     """SOC further than b(τ) below (above) the reference: every r in [-1, 1] commands at
-    least (at most) the demand, so the battery is not discharged (charged) further."""
+    least (at most) the demand, so the battery is not discharged (charged) further; inside
+    the band the equivalence map discharges at a low factor and charges at a high one."""
     fb = am.SocFeedback((0.15, 0.01), exponent=0.5, kinetic_share=0.4)
-    amap = am.ResidualMap(80e3, fb)
+    amap = am.ResidualMap(80e3, fb) if kind == "residual" else am.EquivalenceMap(0.95, 1.2, fb)
     p_req = 40e3
     for tau in (1.0, 0.3, 0.01):
         b = 0.01 + 0.14 * tau**0.5
@@ -57,6 +59,9 @@ def test_beyond_the_band_no_residual_moves_the_genset_off_charge_sustaining(pt):
                 low = _p_gen(pt, amap, _inp(ref - 1.01 * b, speed, tau, p_req), r)
                 high = _p_gen(pt, amap, _inp(ref + 1.01 * b, speed, tau, p_req), r)
                 assert low >= p_req - 1.0 and high <= p_req + 1.0, (tau, speed, r)
+    if kind == "equivalence":
+        inside = _inp(0.6, 0.0, 1.0, p_req)
+        assert _p_gen(pt, amap, inside, -1.0) < p_req < _p_gen(pt, amap, inside, 1.0)
 
 
 def test_the_kinetic_reference_lies_below_soc0_by_the_share_of_the_stops_charge(pt):
@@ -81,7 +86,9 @@ def test_the_equivalence_map_is_ecms_at_the_factor_it_sets(pt):
         inp = _inp(soc, 10.0, 0.5, p_req_w=25e3)
         s = amap.factor(pt, inp, 0.6, [r])
         assert s == pytest.approx(0.95 * 1.3 ** (r + (0.6 - soc) / 0.055), rel=1e-9)
-        want = ecms.choose(inp, s)
+        c = (0.6 - soc) / 0.055
+        lo, hi = (inp.p_req_w if c >= 1 else -np.inf), (inp.p_req_w if c <= -1 else np.inf)
+        want = ecms.choose(inp, s, lo, hi)
         assert _p_gen(pt, amap, inp, r) == pytest.approx(want, abs=1.0)
     # a higher factor prices charge higher: the genset never runs lower for it
     inp = _inp(0.6, 10.0, 0.5, p_req_w=25e3)

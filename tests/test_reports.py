@@ -94,7 +94,7 @@ def test_save_titles_writes_and_closes(tmp_path):
 def _results():
     return pd.DataFrame(
         {"mission": ["m"] * 3, "objective": ["fuel"] * 3, "policy": ["dp", "ecms", "rule"],
-         "objective_value_soc_corrected": [2.0, 2.1, 2.3], "gap_to_dp_pct": [0.0, 5.0, 15.0],
+         "online": [False, True, True], "objective_value_soc_corrected": [2.0, 2.1, 2.3], "gap_to_dp_pct": [0.0, 5.0, 15.0],
          "infeasible_steps": [0, 0, 2], "soc_final": [0.6, 0.59, 0.62],
          "fuel_kg": [2.0, 2.1, 2.3], "wall_time_s": [1.0, 0.5, 0.1],
          "dp_reference_error_pct": [0.1] * 3, "charge_sustaining": [True] * 3,

@@ -395,11 +395,11 @@ def test_the_report_shows_the_kept_study_with_its_charts_in_its_own_folder(tmp_p
 
     folder, meta = _kept_copy(tmp_path, "m_atv")
     out = tmp_path / "report"
-    study = KeptStudy("m_atv", folder, meta["config_digest"], "model-now")
+    study = KeptStudy("m_atv", folder, meta["config_digest"], meta["model_version"])
     text = _write_index(out, [study])
     assert "<h2>Sensitivity of the findings: m_atv</h2>" in text
-    # it says it cannot tell the model code's version the study ran on (none recorded)
-    assert "not the model code&#x27;s version" in text and "of another model" not in text
+    # measured on the report's own configuration and model code: shown as current
+    assert "of another model" not in text and "not the model code&#x27;s version" not in text
     tables = html_tables(text)
     summary = next(t for t in tables if t and list(t[0]) == ["parameter", "flips"])
     kept = pd.read_csv(folder / "flip_summary.csv")
@@ -419,10 +419,11 @@ def test_the_report_shows_the_kept_study_with_its_charts_in_its_own_folder(tmp_p
         path = (out / src).resolve()
         assert path.is_file() and path.is_relative_to(out.resolve()), src
     assert "exms1_solved" not in numeric and len(charts) == len(numeric)
-    # recording the model code it ran on, the same as the report's, takes the caveat away
-    (folder / "sensitivity.json").write_text(json.dumps({**meta, "model_version": "model-now"}))
+    # a study that does not record the model code it ran on is shown with that caveat
+    older = {k: v for k, v in meta.items() if k != "model_version"}
+    (folder / "sensitivity.json").write_text(json.dumps(older))
     again = _write_index(out, [study])
-    assert "not the model code&#x27;s version" not in again
+    assert "not the model code&#x27;s version" in again and "of another model" not in again
     assert "<h2>Sensitivity of the findings: m_atv</h2>" in again
 
 

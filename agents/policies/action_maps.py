@@ -5,7 +5,8 @@ Two maps, both centred on a charge-sustaining SOC feedback c (docs/modelling.md 
 * ``residual``: P_gen = P_req + (r + c) · span, a residual on power following;
 * ``equivalence``: the agent sets the equivalence factor of ECMS,
   s = s0 · g^(r + c), and the genset command is the one of least equivalent cost at that
-  factor among the feasible ones (:class:`agents.policies.ecms.ECMS`). ECMS's
+  factor among the feasible ones (:class:`agents.policies.ecms.ECMS`), beyond the band
+  (|c| ≥ 1) among those that do not move SOC further from the reference. ECMS's
   instantaneous minimization finds the genset's bang-bang optimum of a concave running
   cost (heat exergy, §7) by itself; the agent learns the price of charge, which varies
   slowly with the state and the demand ahead.
@@ -196,10 +197,16 @@ class EquivalenceMap:
         return self.s0 * self.gain**x
 
     def action(self, pt, inp: PolicyInput, soc_initial: float, residual) -> np.ndarray:
+        """ECMS's command at the factor; beyond the band (|c| ≥ 1) only among the commands
+        that do not move SOC further from the reference (P_gen ≥ P_req below it, ≤ above),
+        where any is feasible: the residual map's guarantee, whatever the agent does."""
         from agents.policies.candidates import command_action
 
-        ecms = _ecms(pt, self.step_w)
-        return command_action(pt, ecms.choose(inp, self.factor(pt, inp, soc_initial, residual)))
+        c = self.feedback.centre(pt, inp, soc_initial) if self.feedback else 0.0
+        s = self.s0 * self.gain ** (_r(residual) + c)
+        lo = inp.p_req_w if c >= 1.0 else -np.inf
+        hi = inp.p_req_w if c <= -1.0 else np.inf
+        return command_action(pt, _ecms(pt, self.step_w).choose(inp, s, lo, hi))
 
 
 @lru_cache(maxsize=16)

@@ -149,13 +149,17 @@ class ECMS(Policy):
         """J of every candidate (the module), in the objective's rate unit."""
         return c.cost + s * self.unit * self.ocv(inp) * c.i_batt_a
 
-    def choose(self, inp: PolicyInput, s: float) -> float:
-        """The genset command (W) minimizing the equivalent cost with factor ``s``."""
+    def choose(self, inp: PolicyInput, s: float, at_least: float = -np.inf,
+               at_most: float = np.inf) -> float:  # fmt: skip
+        """The genset command (W) minimizing the equivalent cost with factor ``s``, among
+        the feasible ones in [``at_least``, ``at_most``] where there are any (else among
+        every feasible one)."""
         c = candidates(self.pt, inp, self.step_w)
         ok = c.feasible
         if not ok.any():
             return fallback_command(self.pt, inp, c)
-        j = np.where(ok, self.equivalent_cost(c, inp, s), np.inf)
+        within = ok & (c.p_gen_w >= at_least) & (c.p_gen_w <= at_most)
+        j = np.where(within if within.any() else ok, self.equivalent_cost(c, inp, s), np.inf)
         return float(c.p_gen_w[int(np.argmin(j))])
 
     def act(self, inp: PolicyInput) -> np.ndarray:

@@ -4,13 +4,13 @@
 #
 # action_map (ours, not rl-zoo3's; agents/policies/action_maps.py, docs/modelling.md §10.6):
 # the agent sets the ECMS equivalence factor s = s0 * gain^(r + c), r in [-1, 1] its action
-# and c a SOC feedback (band narrowing from 0.1 to 0.01, reference lowered by 0.3 of the
-# kinetic energy's charge); s0 is the objective's factor of configs/agents/aecms.yaml.
-# gain and kinetic share set with r = 0 on munson-slope and random-1..8 (quick grid):
-# gains 1.05-1.3 with shares 0 and 0.4, then shares 0.2-0.5 at gain 1.15; the least
-# worst-case |SOC_f - SOC_0| over the three objectives (0.012 at 1.15 and 0.3; 0.029 with
-# no kinetic reference), the mean gaps differing by under 0.1 point (fuel +0.01 %, exergy
-# destruction +0.48 %, heat exergy +0.25 % at 1.15 and 0.3).
+# and c a SOC feedback (band narrowing from 0.1 to 0.01, reference lowered by 0.4 of the
+# kinetic energy's charge; beyond the band no command moves SOC further off); s0 is the
+# objective's factor of configs/agents/aecms.yaml. gain and kinetic share set with r = 0
+# on munson-slope and random-1..8 (quick grid), gains 1.1-1.2 x shares 0.2-0.4: the least
+# mean gap over the three objectives among the settings whose |SOC_f - SOC_0| stays within
+# 0.01 (half the 0.02 band) everywhere: gain 1.2, share 0.4 (fuel +0.06 %, exergy
+# destruction +0.70 %, heat exergy +0.39 %; at most 0.009 off SOC_0).
 # Earlier actions: the absolute command (P_gen over [0, 237 kW]) charged to SOC_max and
 # learned nothing in 150k steps (+12 % on munson-slope); a residual on power following
 # (kind: residual, 60-80 kW spans) stayed at the power follower's cost on heat exergy
@@ -33,8 +33,8 @@ ExergyHEV-v0:
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0)"
   action_map:
     kind: equivalence
-    gain: 1.15
+    gain: 1.2
     soc_feedback_band: [0.1, 0.01]
-    soc_reference_kinetic_share: 0.3
+    soc_reference_kinetic_share: 0.4
   env_kwargs:
     soc_initial: [0.5, 0.7]

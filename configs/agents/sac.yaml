@@ -19,8 +19,8 @@ ExergyHEV-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
   action_map:
     kind: equivalence
-    gain: 1.15
+    gain: 1.2
     soc_feedback_band: [0.1, 0.01]
-    soc_reference_kinetic_share: 0.3
+    soc_reference_kinetic_share: 0.4
   env_kwargs:
     soc_initial: [0.5, 0.7]
