@@ -125,6 +125,39 @@ def _check_constraints(pt, pol, infos):
     assert pol.diagnostics["fallbacks"] == 0
 
 
+def test_the_plan_charges_ahead_of_a_peak_the_genset_alone_cannot_meet(tmp_path, fuel):
+    """UDDS, its first 300 s: at 194 s a demand of 295 kW, 58 kW above P_gen,max, which the
+    pack's discharge limit covers on the 1 kW battery-power grid only from SOC 0.668 up
+    (the limit rises by about 0.23 kW per 0.01 of SOC). Averaged over its 20 s block
+    the peak is not seen; the block's SOC floor makes the plan charge ahead of it, so no
+    step falls short (without the floor, the horizon from 184 s on had no feasible plan,
+    was halved past the peak, and the peak found the pack at 0.647)."""
+    from exms_gym.missions import load_mission
+
+    m = load_mission("udds")
+    cols = {"time_s": m.time_s, "speed_mps": m.speed_mps, "grade": m.grade}
+    path = tmp_path / "udds-300.csv"
+    pd.DataFrame({k: np.asarray(c)[:301] for k, c in cols.items()}).to_csv(path, index=False)
+    pol = make_mpc("mpc", str(path), "fuel", pt=fuel)
+    infos = _run(pol, make_env(fuel, str(path)))
+    peak = int(np.argmax([i["p_req_w"] for i in infos]))
+    assert infos[peak]["p_req_w"] > fuel.p_gen_max_w + 50e3  # the peak is there
+    _check_constraints(fuel, pol, infos)
+    assert pol.diagnostics["short_plans"] == 0 and pol.diagnostics["not_viable"] == 0
+    # one block has a floor, the peak's: a row whose discharge limit meets the peak on the
+    # grid (above the least such row by what the step before the peak, 282 kW, takes out)
+    dp = pol.dp
+    assert dp.mission is not None
+    floors = dp.mission.soc_floor
+    assert np.count_nonzero(floors) == 1
+    b = int(np.argmax(floors))
+    assert dp.offset + b * dp.block <= peak < dp.offset + (b + 1) * dp.block
+    u = dp.axes.p_batt_w
+    need_u = u[np.searchsorted(u, infos[peak]["p_req_w"] - fuel.p_gen_max_w)]
+    least = int(np.searchsorted(np.maximum.accumulate(dp.p_batt_hi_w), need_u))
+    assert floors[b] > least and dp.p_batt_hi_w[floors[b]] >= need_u
+
+
 @pytest.mark.parametrize("mission", MUNSON)
 def test_a_short_horizon_meets_every_constraint_on_every_munson_mission(folder, fuel, mission):
     path = str(folder / f"{mission}-300.csv")

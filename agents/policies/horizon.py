@@ -15,7 +15,10 @@ solve. :class:`HorizonDP` is a lean path over the same pieces:
   shared from step to step (:meth:`HorizonDP.schedule`): the far part of a horizon
   plans the battery's use, not the next second's command; a coarse stage is the same
   stage model over a longer step (Eq. 17, explicit Euler over it) and may have a coarser
-  battery-power axis;
+  battery-power axis. The mean hides a block's peak: a block whose peak demand needs
+  more than P_gen,max from the battery is entered only from the SOCs at which the
+  battery's power limit covers the rest (its SOC floor), so that the plan charges ahead
+  of a peak the genset alone cannot meet;
 - the T side of every stage (:func:`dp_benchmark.tables.temp_tables` over a
   :class:`~dp_benchmark.problem.PowertrainStageModel`, i.e. the kernels of
   :mod:`exms_gym.kernels`): for the mission's own demand (perfect preview) tabulated once
@@ -48,6 +51,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -70,7 +74,7 @@ from dp_benchmark.tables import TempTables, soc_tables, temp_tables
 from exms_gym.powertrain import Powertrain
 from exms_gym.reasons import Reason
 
-__all__ = ["EDGE_CELLS", "HorizonDP", "Plan", "Terminal"]
+__all__ = ["EDGE_CELLS", "HorizonDP", "Models", "Plan", "Terminal"]
 
 #: the terminal cost of a solve: given the steps m the horizon covers and the window [c, d)
 #: of the T axis, the cost-to-go at step k + m over (SOC grid + 2 big-M padding rows, T
@@ -79,6 +83,14 @@ Terminal = Callable[[int, int, int], np.ndarray]
 #: grid cells past a box's edge that :func:`extend_box` fills (a state in the box reads at
 #: most two past the next stage's box: its interpolation neighbours)
 EDGE_CELLS = 3
+
+
+class Models(NamedTuple):
+    """The stages a horizon is made of: one step each, whole blocks, the blocks' SOC floors."""
+
+    fine: PowertrainStageModel
+    coarse: PowertrainStageModel
+    soc_floor: np.ndarray  # per block, the first SOC row that meets its peak demand
 
 
 @dataclass(frozen=True)
@@ -141,7 +153,9 @@ class HorizonDP:
         p = np.linspace(pt.p_gen_min_w, pt.p_gen_max_w, 64)
         cost = pt.genset_step(self.axes.temp_c[:, None], p[None, :], self.dt_s).cost
         self.cost_rate_bound = float(np.max(np.abs(cost)))  # per second
-        self.mission: tuple[PowertrainStageModel, PowertrainStageModel] | None = None
+        # the battery's discharge limit on the SOC axis, for the blocks' SOC floors
+        self.p_batt_hi_w = np.asarray(pt.battery_power_limits_w(self.axes.soc)[1], float)
+        self.mission: Models | None = None
         # blocks start at multiples of their length from this step: the mission's end is
         # the end of a block
         self.offset = 0
@@ -156,18 +170,41 @@ class HorizonDP:
     def n_mission(self) -> int:
         return 0 if self.mission is None else self.mission[0].n_stages
 
-    def _models(
-        self, p_req: np.ndarray, k: int
-    ) -> tuple[PowertrainStageModel, PowertrainStageModel]:
+    def _models(self, p_req: np.ndarray, k: int) -> Models:
         """Stage models of the steps of ``p_req`` (the first is step k) and of the whole
-        blocks among them (see :meth:`schedule`; at their demand's mean)."""
+        blocks among them (see :meth:`schedule`; at their demand's mean), and each block's
+        SOC floor: the first SOC row from which the battery's limit and the genset at
+        P_gen,max meet the block's peak demand with a battery power of the grid (0 where
+        the genset alone meets it)."""
         b, o = self.block, self.offset
         first = self._first_block(k)
         n_blocks = max((k + p_req.size - o) // b - first, 0)
         rows = o + first * b - k + np.arange(n_blocks * b)
-        means = p_req[rows].reshape(n_blocks, b).mean(axis=1) if n_blocks else np.zeros(1)
-        return (PowertrainStageModel(self.pt, p_req, self.dt_s),
-                PowertrainStageModel(self.pt, means, self.dt_s * b))  # fmt: skip
+        blocks = p_req[rows].reshape(n_blocks, b) if n_blocks else np.zeros((1, 1))
+        return Models(PowertrainStageModel(self.pt, p_req, self.dt_s),
+                      PowertrainStageModel(self.pt, blocks.mean(axis=1), self.dt_s * b),
+                      self._soc_floor(blocks))  # fmt: skip
+
+    def _soc_floor(self, blocks: np.ndarray) -> np.ndarray:
+        """Per block (a row of per-step demands), the first SOC row from which the battery
+        meets its peak with the genset at P_gen,max: the SOC whose discharge limit covers the
+        peak's excess over P_gen,max, plus the charge the steps before the peak take out at
+        the least (their own excess; 0 where the genset alone meets the block)."""
+        excess = np.maximum(blocks - self.pt.p_gen_max_w, 0.0)
+        peak = np.argmax(blocks, axis=1)
+        need = excess[np.arange(blocks.shape[0]), peak]
+        before = np.where(np.arange(blocks.shape[1])[None, :] < peak[:, None], excess, 0.0)
+        # a one-step stage commands a battery power of its grid: the first at or above it
+        u = self.axes.p_batt_w
+        on_grid = np.searchsorted(u, need, side="left")
+        need_u = np.where(on_grid < u.size, u[np.minimum(on_grid, u.size - 1)], np.inf)
+        soc = self.axes.soc
+        at = np.searchsorted(np.maximum.accumulate(self.p_batt_hi_w), need_u, side="left")
+        at_soc = soc[np.minimum(at, soc.size - 1)]
+        q_v = self.pt.battery.capacity_c * np.asarray(self.pt.battery.ocv_pack_v(at_soc), float)
+        floor_soc = at_soc + before.sum(axis=1) * self.dt_s / q_v
+        floor = np.where(at >= soc.size, soc.size, np.searchsorted(soc, floor_soc - 1e-12))
+        return np.where(need > 0.0, floor, 0).astype(np.int64)
 
     def _first_block(self, k: int) -> int:
         """The index of the first block that starts at or after step k."""
@@ -366,6 +403,8 @@ class HorizonDP:
                 )
                 extend_box(view, i0, i1, j0, j1, n_s, temp[c:d], self.t_max_c, slope_cell,
                            EDGE_CELLS)  # fmt: skip
+                if kind[j] == 1 and models.soc_floor[index[j]] > 0:  # below it, the peak fails
+                    j_out[: models.soc_floor[index[j]]] = BIG
                 j_next = j_out
             plan = self._first(soc, t_gen_c, models[0], int(index[0]), j_next, tv_next)
         return Plan(plan.p_batt_w, plan.p_gen_w, plan.value, steps, evaluations, plan.viable)
