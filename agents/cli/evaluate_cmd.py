@@ -28,7 +28,7 @@ def evaluate(
         typer.Option(
             "--policies",
             help="Comma-separated: dp, thermostat, power_follower, "
-            "ecms, aecms, ppo, sac, mpc, mpc_dp (settings as mpc:noise=0.2:horizon_s=60), "
+            "ecms, aecms, ppo, sac, rl_prior, mpc, mpc_dp (settings as mpc:noise=0.2:horizon_s=60), "
             "FILE.zip (an SB3 model) or FILE.py:NAME (your own policy, see the README).",
         ),  # fmt: skip
     ] = "dp,thermostat,power_follower,ecms,aecms",
