@@ -21,11 +21,8 @@ RUNS = {"ppo": (24576, 4096), "sac": (8000, 2000)}  # (timesteps, evaluation eve
 
 
 def _map_alone_gap(pt, dp_cost: float) -> tuple[float, float]:
-    """The gap and SOC_f of the shipped action map with r held at 0."""
-    import numpy as np
-
+    """The gap and SOC_f of the shipped action map with r held at 0 (``rl_prior``)."""
     from agents.policies import action_maps
-    from agents.policies.interface import Policy
     from agents.policies.rollout import make_env, simulate
     from agents.train import load_hyperparams
     from exms_gym.soc_correction import SocCorrection
@@ -33,19 +30,7 @@ def _map_alone_gap(pt, dp_cost: float) -> tuple[float, float]:
     amap = action_maps.from_hyperparams(load_hyperparams("ppo"), OBJECTIVE)
     if amap is None:
         raise SystemExit("configs/agents/ppo.yaml sets no action_map")
-    shipped: action_maps.ActionMap = amap
-
-    class MapAlone(Policy):
-        name = "map alone"
-
-        def reset(self, *, seed=None):
-            self.soc0 = None
-
-        def act(self, inp):
-            self.soc0 = inp.soc if self.soc0 is None else self.soc0
-            return shipped.action(pt, inp, self.soc0, np.zeros(1))
-
-    tr = simulate(MapAlone(), make_env(pt, MISSION))
+    tr = simulate(action_maps.MapPolicy(pt, amap), make_env(pt, MISSION))
     j = float(SocCorrection.from_powertrain(pt).corrected(tr.objective_value, tr.soc_final,
                                                           tr.soc[0]))  # fmt: skip
     return 100.0 * (j - dp_cost) / dp_cost, tr.soc_final
