@@ -4,7 +4,8 @@ Prints, on ``munson-slope`` with the fuel objective: the wall time of one episod
 model-based policy (steps/s and ms per step) and of the ECMS bisection, best of three runs
 after a warm-up; the MPC's ms per step (its default settings, configs/agents/mpc.yaml,
 with a perfect and with a noisy preview) over the mission's first ``MPC_STEPS`` steps,
-best of three after a warm-up; and PPO's training steps/s over one short run (one torch
+best of three after a warm-up, and against its horizon over the whole of munson-slope-aux40 (the
+heaviest mission, the other settings the defaults, one run each); and PPO's training steps/s over one short run (one torch
 thread, as in ``exms train``). No ratios: each figure stands alone.
 """
 
@@ -17,6 +18,7 @@ from benchmarks.timing import best_of, rate
 REPEAT = 3
 MPC_STEPS = 600  # a solve per step: a third of the mission keeps the benchmark short
 MPC_NOISE = 0.2  # the noisy preview's relative error at 60 s ahead
+MPC_HORIZONS_S = (30, 60, 120, 240, 360)  # the time per step against the horizon
 
 
 def _first_steps(policy, env, steps: int) -> None:
@@ -61,6 +63,16 @@ def main() -> None:
         what = "perfect preview" if noise == 0.0 else f"noisy preview ({noise:g} at 60 s)"
         print(f"  {mpc.name:>15}: {1e3 * dt / MPC_STEPS:.1f} ms/step, horizon {s['horizon_s']:g} s "
               f"({s['fine_s']:g} s of 1 s stages, then {s['block_s']:g} s), {what}")  # fmt: skip
+    heavy = make_env(pt, "munson-slope-aux40")
+    print("the MPC against its horizon, perfect preview, the whole of munson-slope-aux40 "
+          "(its hot part included), after a warm-up:")  # fmt: skip
+    for h in MPC_HORIZONS_S:
+        mpc = make_mpc("mpc", "munson-slope-aux40", "fuel", pt=pt, horizon_s=h)
+        _first_steps(mpc, heavy, 30)
+        n = int(heavy.unwrapped.core.mission_steps[0])
+        dt = best_of(lambda mpc=mpc: simulate(mpc, heavy), 1)
+        print(f"  horizon {h:>4} s: {1e3 * dt / n:.1f} ms/step (the solves alone "
+              f"{1e3 * mpc.diagnostics['solve_s'] / n:.1f})")  # fmt: skip
     tun = tune_ecms(pt, "munson-slope")
     dt = best_of(lambda: tune_ecms(pt, "munson-slope"), REPEAT)
     print(f"ECMS bisection: {len(tun.history)} episodes in {dt:.2f} s (best of {REPEAT}), "
