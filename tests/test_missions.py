@@ -133,6 +133,19 @@ def test_user_csv_non_uniform_steps_are_resampled_and_said_so(tmp_path: Path) ->
     assert "resampled to 1 s" in m.provenance and "dropped" in m.provenance
 
 
+def test_user_csv_with_a_hole_in_time_is_refused_at_its_row(tmp_path: Path) -> None:
+    from exms_gym.missions.cycles import MAX_TIME_STEP_S
+
+    rows = [f"{t},5" for t in range(5)] + [f"{4 + MAX_TIME_STEP_S + 1:g},5", "20,5"]
+    with pytest.raises(MissionError, match=r"row 6, column 'time_s': a gap of 11 s after 4 s"):
+        load_mission(_write(tmp_path, "time_s,speed_mps\n" + "\n".join(rows) + "\n"))
+    # a step of exactly the limit is a coarse sample, resampled
+    rows[5] = f"{4 + MAX_TIME_STEP_S:g},5"
+    with pytest.warns(UserWarning, match="resampled"):
+        m = load_mission(_write(tmp_path, "time_s,speed_mps\n" + "\n".join(rows[:6]) + "\n"))
+    assert m.time_s[-1] == 4 + MAX_TIME_STEP_S
+
+
 def test_user_csv_time_is_shifted_to_zero(tmp_path: Path) -> None:
     m = load_mission(_write(tmp_path, "time_s,speed_mps\n10,1\n11,1\n12,1\n"))
     assert m.time_s[0] == 0.0 and "shifted" in m.provenance

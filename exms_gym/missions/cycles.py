@@ -13,7 +13,8 @@ Column | Unit | Required | Notes
 Refused, with a :class:`MissionError` naming the row (the data row, 1 for the first line
 after the header) and the column: a file that is not UTF-8 text (or not gzip data under
 a ``.gz`` name), a row with too many cells, an unknown or missing column, an empty,
-non-numeric or NaN cell, a duplicated or decreasing time, a negative speed, a grade beyond +-60 %, an
+non-numeric or NaN cell, a duplicated or decreasing time, a gap in time longer than
+:data:`MAX_TIME_STEP_S`, a negative speed, a grade beyond +-60 %, an
 acceleration beyond tyre-road adhesion (|a| > 9.81 m/s^2, friction coefficient 1 on dry
 asphalt, the most any road vehicle can do without aerodynamic downforce), a negative
 auxiliary power, and a cycle of more rows than :data:`MAX_CYCLE_ROWS` (10^6, about
@@ -45,6 +46,10 @@ MAX_ABS_GRADE = 0.60
 """Largest grade accepted (fraction, rise over run)."""
 MAX_ABS_ACCEL_MPS2 = 9.81
 """Largest acceleration accepted (m/s^2): adhesion limit, mu = 1 on dry asphalt."""
+MAX_TIME_STEP_S = 10.0
+"""Longest time step accepted (s): past it a logger dropped rows, and interpolating across
+the hole would invent the driving in it (a 1 Hz or 10 Hz log that skips a few samples is
+resampled, a cycle with a hole is refused)."""
 MAX_CYCLE_ROWS = 1_000_000
 """Most rows of a cycle at 1 s (in the file, or once resampled), unless
 ``EXMS_MAX_CYCLE_ROWS`` says otherwise."""
@@ -181,6 +186,13 @@ def read_cycle_csv(path: str | Path, max_rows: int | None = None) -> CycleData:
         kind = "duplicated" if dt[i - 1] == 0.0 else "decreasing"
         raise MissionError(
             f"{file}: row {i + 1}, column 'time_s': {kind} time {t[i]:g} s after {t[i - 1]:g} s"
+        )
+    if np.any(dt > MAX_TIME_STEP_S):
+        i = _first(dt > MAX_TIME_STEP_S) + 1
+        raise MissionError(
+            f"{file}: row {i + 1}, column 'time_s': a gap of {dt[i - 1]:g} s after "
+            f"{t[i - 1]:g} s, longer than {MAX_TIME_STEP_S:g} s (rows missing; fill the gap "
+            "or split the cycle there)"
         )
     if np.any(v < 0.0):
         i = _first(v < 0.0)
