@@ -46,7 +46,7 @@ TEXT_FILES = {
     # cycles
     "tiny.csv": _tiny(),
     "nan.csv": _csv(["0,0,0", "1,1,0", "2,nan,0", "3,1,0"]),
-    "big.csv": "time_s,speed_mps,grade\n0,0,0\n100000000,0,0\n",  # 43 bytes
+    "big.csv": "time_s,speed_mps,grade\n0,0,0\n100000000,0,0\n",  # a hole of 10^8 s
     "text.csv.gz": _tiny(),
     "empty.csv": "",
     "header.csv": "time_s,speed_mps,grade\n",
@@ -218,7 +218,7 @@ CLI_CASES = [
     ("compare-grid-dsoc-nan", "dp compare --cycle {tiny_csv} --grid {dsoc_nan_yaml} " + DP,
      ["d_soc", "--grid"]),
     # exms missions show: cycle files
-    ("cycle-resample-limit", "missions show {big_csv}", ["row 2", "time_s", "1000000"]),
+    ("cycle-gap", "missions show {big_csv}", ["row 2", "time_s", "a gap of 1e+08 s"]),
     ("cycle-gzip-text", "missions show {text_csv_gz}", ["gzip"]),
     ("cycle-gzip-truncated", "missions show {truncated_csv_gz}", ["gzip"]),
     ("cycle-latin1", "missions show {latin1_csv}", ["UTF-8"]),
@@ -457,7 +457,7 @@ API_CASES = [
     ("config-tree-inf-in-table", _tree("engine", "willans_efficiency", [float("inf")] * 4),
      ConfigError, ["engine.willans_efficiency.0"]),
     # cycles and grids
-    ("mission-resample-limit", _mission("big_csv"), MissionError, ["row 2", "1000000"]),
+    ("mission-gap", _mission("big_csv"), MissionError, ["row 2", "longer than 10 s"]),
     ("mission-gzip-text", _mission("text_csv_gz"), MissionError, ["gzip"]),
     ("mission-gzip-truncated", _mission("truncated_csv_gz"), MissionError, ["gzip"]),
     ("mission-binary", _mission("binary_csv"), MissionError, ["binary.csv"]),

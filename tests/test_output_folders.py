@@ -95,7 +95,7 @@ def test_the_cycle_row_limit_is_explicit_and_configurable(tmp_path, monkeypatch)
     with pytest.raises(MissionError, match="EXMS_MAX_CYCLE_ROWS"):
         load_mission(cyc)
     sparse = tmp_path / "sparse.csv"
-    sparse.write_text("time_s,speed_mps\n0,0\n5,1\n20,0\n")
+    sparse.write_text("time_s,speed_mps\n0,0\n5,1\n10,1\n15,1\n20,0\n")
     with pytest.raises(MissionError, match=r"row 3, column 'time_s': .* 21 rows"):
         load_mission(sparse)
     monkeypatch.setenv("EXMS_MAX_CYCLE_ROWS", "lots")
