@@ -67,7 +67,7 @@ RESULT_COLUMNS = (
     "wall_time_s", "ms_per_step", "infeasible_steps", "vehicle", "vehicle_digest",
 )  # fmt: skip
 # ``online``: whether the run is an online result (False for the DP and for every policy
-# whose ``describe()`` says ``online: False``, such as ``mpc_dp``). ``soc_deviation``: SOC_f - SOC_0; ``charge_sustaining``: |SOC_f - SOC_0| <= 0.02, what
+# whose ``describe()`` says ``online: False``, such as ``mpc_dp`` and ``ecms``). ``soc_deviation``: SOC_f - SOC_0; ``charge_sustaining``: |SOC_f - SOC_0| <= 0.02, what
 # every policy must reach on its own (docs/modelling.md §10), not only through the SOC
 # correction that the corrected objective and the gap add. ``dp_reference_error_pct``: the
 # DP reference grid's own error against the paper grid, where it was measured
@@ -155,7 +155,8 @@ def _load_reference(file: Path, key: str, n_stages: int) -> tuple[np.ndarray, fl
 def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None) -> Policy:
     """A policy by name (see :data:`BUILTIN_POLICIES`, except ``dp``) or a model file.
 
-    ``ecms`` is tuned on ``mission`` by bisection (its factor goes into ``tuned``);
+    ``ecms`` is tuned on ``mission`` by bisection (its factor goes into ``tuned``; it knows
+    the mission's future, so its runs are not online results);
     ``ppo``/``sac`` load the shipped model of ``pt.objective``; ``rl_prior`` is the shipped
     PPO model's action map with the agent's action held at 0; ``mpc`` previews the
     mission's demand, ``mpc_dp`` also solves its offline DP for the terminal cost (not an
@@ -174,7 +175,7 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
         t = tune_ecms(pt, mission)
         if tuned is not None:
             tuned["s"], tuned["within_tolerance"] = t.s, t.within_tolerance
-        return ECMS(pt, t.s)
+        return ECMS(pt, t.s, tuned_on=mission)
     if name == "aecms":
         return AdaptiveECMS(pt)
     if name.partition(":")[0] in ("mpc", "mpc_dp"):  # settings may follow, mpc:noise=0.2

@@ -156,7 +156,7 @@ def evaluated(tmp_path_factory):
     (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
     (folder / "mine.py").write_text(ORACLE)
     out = folder / "out"
-    policies = f"dp,power_follower,aecms,{folder / 'mine.py'}:Oracle"
+    policies = f"dp,power_follower,aecms,ecms,{folder / 'mine.py'}:Oracle"
     done = CliRunner().invoke(app, ["evaluate", "--policies", policies, "--missions",
                                     str(folder / "short.csv"), "--objectives", "fuel",
                                     "--grid", str(folder / "grid.yaml"), "--out", str(out)])  # fmt: skip
@@ -169,8 +169,8 @@ def test_evaluate_writes_the_leaderboard_of_its_results(evaluated, html_tables):
     board = pd.read_csv(evaluated / "leaderboard.csv")
     assert tuple(board.columns) == LEADERBOARD_COLUMNS
     runs = results[results.policy != "dp"].set_index("policy")
-    assert sorted(board.policy) == sorted(runs.index) and len(runs) == 3
-    assert list(board["rank"]) == [1, 2, 3]
+    assert sorted(board.policy) == sorted(runs.index) and len(runs) == 4
+    assert list(board["rank"]) == [1, 2, 3, 4]
     for r in board.itertuples(index=False):
         src = runs.loc[r.policy]
         assert (r.mission, r.objective) == (src.mission, src.objective)
@@ -179,17 +179,18 @@ def test_evaluate_writes_the_leaderboard_of_its_results(evaluated, html_tables):
             src.soc_final, src.infeasible_steps, bool(src.charge_sustaining))  # fmt: skip
         assert r.ms_per_step == pytest.approx(src.ms_per_step, rel=1e-12)
     assert not np.isnan(board.gap_to_dp_pct).any()
-    # the user policy whose describe() says it is not online is named so, and not marked
+    # the user policy whose describe() says it is not online, and ECMS, whose factor is
+    # tuned on the whole mission it runs on, are no online results, and not marked
     assert "offline" not in json.loads((evaluated / "notes.json").read_text())
     assert dict(zip(results.policy, results.online, strict=True))["dp"] == False  # noqa: E712
     online = dict(zip(board.policy, board.online, strict=True))
-    assert online == {"oracle": False, "power_follower": True, "aecms": True}
-    assert not board[board.policy == "oracle"].best.any()
+    assert online == {"oracle": False, "power_follower": True, "aecms": True, "ecms": False}
+    assert not board[board.policy.isin(["oracle", "ecms"])].best.any()
     # the rule, recomputed from results.csv: clean runs first, then by gap
     clean = runs.charge_sustaining.astype(bool) & (runs.infeasible_steps == 0)
     want = sorted(runs.index, key=lambda p: (not clean[p], runs.gap_to_dp_pct[p]))
     assert list(board.policy) == want
-    best = [p for p in want if clean[p] and p != "oracle"][:1]
+    best = [p for p in want if clean[p] and online[p]][:1]
     assert list(board[board.best].policy) == best
     # report.html: the leaderboard is the first table, its rows those of leaderboard.csv
     text = (evaluated / "report.html").read_text()

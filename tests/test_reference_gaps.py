@@ -20,8 +20,10 @@ from exms_gym.config import load_vehicle_config
 from exms_gym.objectives import OBJECTIVES
 
 MUNSON = ("munson", "munson-slope", "munson-slope-aux40")
-#: every online policy of the bench (mpc_dp takes the offline DP's cost-to-go: not online)
-ONLINE = ("thermostat", "power_follower", "ecms", "aecms", "mpc", "ppo", "sac", "rl_prior")
+#: every policy of the bench that acts step by step on the state (not mpc_dp, which takes the
+#: offline DP's cost-to-go); ecms, its factor tuned on whole runs of the mission, is no
+#: online result, yet no more than any of them may it beat the DP
+POLICIES = ("thermostat", "power_follower", "ecms", "aecms", "mpc", "ppo", "sac", "rl_prior")
 
 
 #: the mission whose gaps are measured here (three reference-grid solves of about 40 s)
@@ -31,7 +33,7 @@ MEASURED = "munson-slope"
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference-gaps")
-    return evaluate(["dp", *ONLINE], [MEASURED], list(OBJECTIVES), out, grid="reference",
+    return evaluate(["dp", *POLICIES], [MEASURED], list(OBJECTIVES), out, grid="reference",
                     figures=False, progress=False)  # fmt: skip
 
 
@@ -51,7 +53,7 @@ def test_every_run_is_there_with_its_band_and_no_infeasible_step(results):
     digest = load_vehicle_config().digest()
     for objective in OBJECTIVES:
         cell = results[results.objective == objective]
-        assert set(cell.policy) == {"dp", *ONLINE}
+        assert set(cell.policy) == {"dp", *POLICIES}
         err = reference_error(MEASURED, objective, digest, "reference")
         assert (cell.dp_reference_error_pct == err).all()
         assert (cell.infeasible_steps == 0).all(), cell[["policy", "infeasible_steps"]]

@@ -19,7 +19,9 @@ best rate. This is Pontryagin's minimum principle with a constant co-state
 
 :func:`tune_ecms` finds, per mission, the factor that ends the mission charge-sustaining
 by bisection: the final SOC is non-decreasing in s (a larger s makes the battery dearer,
-so the genset charges more).
+so the genset charges more). Each try runs the whole mission, so the factor found knows
+the mission's future: on the mission it was tuned on, ECMS is an offline benchmark (its
+``describe()`` says ``online: False``), not an online result.
 
 A-ECMS adapts the factor online from the SOC error with a PI law
 (Onori, Serrao, Rizzoni 2016, Ch. 6):
@@ -131,12 +133,16 @@ class ECMS(Policy):
 
     name = "ecms"
 
-    def __init__(self, pt: Powertrain, s: float = 1.0, step_w: float = 1000.0):
+    def __init__(self, pt: Powertrain, s: float = 1.0, step_w: float = 1000.0,
+                 tuned_on: str | None = None):  # fmt: skip
         if not np.isfinite(s):
             raise PolicyError(f"equivalence factor must be finite; got {s}")
         self.pt, self.objective = pt, pt.objective
         self.s = float(s)
         self.step_w = float(step_w)
+        # the mission whose whole run set ``s`` (tune_ecms): then, on that mission, the
+        # factor knows the future and the run is no online result
+        self.tuned_on = tuned_on
         self.unit = genset_best_point(pt)[1]  # objective unit per electrochemical J
 
     def factor(self, inp: PolicyInput) -> float:
@@ -166,7 +172,8 @@ class ECMS(Policy):
         return command_action(self.pt, self.choose(inp, self.factor(inp)))
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "s": self.s, "step_w": self.step_w, "unit": self.unit}
+        return {**super().describe(), "s": self.s, "step_w": self.step_w, "unit": self.unit,
+                "tuned_on": self.tuned_on, "online": self.tuned_on is None}  # fmt: skip
 
 
 class AdaptiveECMS(ECMS):

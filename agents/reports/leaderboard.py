@@ -12,7 +12,8 @@ the DP), then by the gap to the DP, lowest first; a run without a gap (no DP ref
 ranks last. ``best`` marks the first online policy of each cell that is charge-sustaining
 with no infeasible step; no row of a cell is marked when no online run qualifies. Whether a
 run is online is ``results.csv``'s ``online`` column, which the evaluation takes from each
-policy's ``describe()`` (``mpc_dp``, reading the offline DP's cost-to-go, is not). Rows
+policy's ``describe()`` (``mpc_dp``, reading the offline DP's cost-to-go, is not, nor
+``ecms``, tuned on whole runs of the mission it is judged on). Rows
 are sorted by mission, objective (both alphabetically), then rank.
 """
 
