@@ -131,6 +131,11 @@ def _r(residual) -> float:
     return float(np.asarray(residual, dtype=float).reshape(-1)[0])
 
 
+def _centre(feedback: SocFeedback | None, pt, inp: PolicyInput, soc_initial: float) -> float:
+    """c of ``feedback`` at this step (0 without one)."""
+    return 0.0 if feedback is None else feedback.centre(pt, inp, soc_initial)
+
+
 @dataclass(frozen=True)
 class ResidualMap:
     """P_gen = P_req + (r + c) · span_w, clipped into [P_gen,min, P_gen,max].
@@ -155,9 +160,7 @@ class ResidualMap:
         return {"kind": self.kind, "span_kw": self.span_w / 1e3, **fb}
 
     def action(self, pt, inp: PolicyInput, soc_initial: float, residual) -> np.ndarray:
-        r = _r(residual)
-        if self.feedback is not None:
-            r += self.feedback.centre(pt, inp, soc_initial)
+        r = _r(residual) + _centre(self.feedback, pt, inp, soc_initial)
         amap = pt.action_map
         a = float(amap.action(amap.residual_p_gen(r, inp.p_req_w, self.span_w)))
         return np.array([min(max(a, -1.0), 1.0)], dtype=np.float32)
@@ -193,8 +196,10 @@ class EquivalenceMap:
         return {"kind": self.kind, "s0": self.s0, "gain": self.gain, "step_w": self.step_w, **fb}
 
     def factor(self, pt, inp: PolicyInput, soc_initial: float, residual) -> float:
-        x = _r(residual) + (self.feedback.centre(pt, inp, soc_initial) if self.feedback else 0.0)
-        return self.s0 * self.gain**x
+        return self._factor(_r(residual), _centre(self.feedback, pt, inp, soc_initial))
+
+    def _factor(self, r: float, c: float) -> float:
+        return self.s0 * self.gain ** (r + c)
 
     def action(self, pt, inp: PolicyInput, soc_initial: float, residual) -> np.ndarray:
         """ECMS's command at the factor; beyond the band (|c| ≥ 1) only among the commands
@@ -202,8 +207,8 @@ class EquivalenceMap:
         where any is feasible: the residual map's guarantee, whatever the agent does."""
         from agents.policies.candidates import command_action
 
-        c = self.feedback.centre(pt, inp, soc_initial) if self.feedback else 0.0
-        s = self.s0 * self.gain ** (_r(residual) + c)
+        c = _centre(self.feedback, pt, inp, soc_initial)
+        s = self._factor(_r(residual), c)
         lo = inp.p_req_w if c >= 1.0 else -np.inf
         hi = inp.p_req_w if c <= -1.0 else np.inf
         return command_action(pt, _ecms(pt, self.step_w).choose(inp, s, lo, hi))
