@@ -187,13 +187,14 @@ def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None
         if not (folder / "model.zip").is_file():
             raise PolicyError(f"no shipped {name.upper()} model for {pt.objective} ({folder})")
         return RLPolicy(folder).bind(pt)
-    if name == "rl_prior":
-        from agents.policies.action_maps import MapPolicy
+    if name == "rl_prior":  # the map alone: its meta.json, not the model
+        from agents.policies.action_maps import MapPolicy, from_meta
 
-        pol = RLPolicy(shipped_policy_dir("ppo", pt.objective))
-        if pol.amap is None:
+        meta_file = shipped_policy_dir("ppo", pt.objective) / "meta.json"
+        amap = from_meta(json.loads(meta_file.read_text())) if meta_file.is_file() else None
+        if amap is None:
             raise PolicyError(f"the shipped PPO model for {pt.objective} acts without a map")
-        return MapPolicy(pt, pol.amap)
+        return MapPolicy(pt, amap)
     if is_user_policy(name):
         return load_user_policy(name, pt)
     if name.endswith(".zip") or Path(name).is_dir():
