@@ -36,7 +36,11 @@ def _cli(*args: str, every_s: float | None = None) -> subprocess.Popen:
     env = dict(os.environ)
     if every_s is not None:
         env["EXMS_CHECKPOINT_EVERY_S"] = str(every_s)
-    code = "from agents.cli import main; main()"
+    # the interrupt of a command run in a terminal: a parent that ignores SIGINT (a job put
+    # in the background by a non-interactive shell) would pass the child that disposition,
+    # and Python then installs no KeyboardInterrupt handler
+    code = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from agents.cli import main; main()")  # fmt: skip
     return subprocess.Popen([sys.executable, "-c", code, *args], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
 
