@@ -234,9 +234,19 @@ class EngineConfig(_Section):
     wall_temp_k: PositiveFloat
     woschni_combustion_coeff_m_per_s_k: NonNegativeFloat
     woschni_scale: PositiveFloat
+    # optional readings (docs/modelling.md §6.11): absent, the Seiliger trace of §6.8
+    cycle_model: Literal["seiliger", "first_law"] | None = None
+    burn_duration_deg: float | None = Field(default=None, gt=0.0, lt=180.0)
+
+    @property
+    def first_law(self) -> bool:
+        """Whether the in-cylinder model is the first-law cycle (else the Seiliger trace)."""
+        return self.cycle_model == "first_law"
 
     @model_validator(mode="after")
     def _tables(self) -> EngineConfig:
+        if self.first_law and self.burn_duration_deg is None:
+            raise ValueError("cycle_model first_law needs burn_duration_deg")
         if self.speed_max_rpm <= self.speed_min_rpm:
             raise ValueError("speed_max_rpm must exceed speed_min_rpm")
         _strictly_increasing("full_load_speed_rpm", self.full_load_speed_rpm)
@@ -295,8 +305,9 @@ class VehicleConfig(_Section):
         return self
 
     def digest(self) -> str:
-        """A stable hash of every value, used to key caches of derived data."""
-        return digest_of(self.model_dump(mode="json"))
+        """A stable hash of every value, used to key caches of derived data (an optional
+        reading left out, None, is not a value: a config without it keeps its digest)."""
+        return digest_of(self.model_dump(mode="json", exclude_none=True))
 
 
 def check_leaf(node: dict[str, Any], path: str, file: Path | str) -> None:

@@ -51,6 +51,7 @@ _MODEL_SOURCES = (
     "components/thermo.py",
     "components/engine.py",
     "components/engine_cycle.py",
+    "components/engine_first_law.py",
     "components/generator.py",
     "components/induction_circuit.py",
     "components/genset.py",

@@ -57,7 +57,7 @@ __all__ = [
 ]
 
 #: the shipped profiles, in ``configs/vehicle/<name>.yaml``
-PROFILES: tuple[str, ...] = ("m_atv", "m_atv-paper")
+PROFILES: tuple[str, ...] = ("m_atv", "m_atv-paper", "m_atv-first-law")
 #: the profile of every run that names none
 DEFAULT_PROFILE = "m_atv"
 
@@ -144,6 +144,20 @@ def _base_file(base: Any, file: Path) -> Path:
     return path
 
 
+def _optional_key(path: str) -> bool:
+    """Whether ``path`` names an optional reading, one a configuration may leave out
+    (its default ``None``; e.g. ``engine.cycle_model``)."""
+    model: Any = VehicleConfig
+    *sections, key = path.split(".")
+    for name in sections:
+        field = getattr(model, "model_fields", {}).get(name)
+        if field is None or not isinstance(field.annotation, type):
+            return False
+        model = field.annotation
+    field = getattr(model, "model_fields", {}).get(key)
+    return field is not None and not field.is_required() and field.default is None
+
+
 def _read_file(file: Path, chain: tuple[Path, ...]) -> tuple[VehicleConfig, dict[str, str]]:
     """A vehicle file, a whole configuration or an overlay over its bases."""
     if not file.is_file():
@@ -163,8 +177,8 @@ def _read_file(file: Path, chain: tuple[Path, ...]) -> tuple[VehicleConfig, dict
     rest = {k: v for k, v in data.items() if k != "base"}
     if rest:
         _flat_leaves(rest, "", file, leaves)
-    for path in leaves:  # a section or a key the base does not have
-        if path not in sources:
+    for path in leaves:  # a section or a key the base does not have (but may leave out)
+        if path not in sources and not _optional_key(path):
             inside = [k for k in sources if k.startswith(path + ".")]
             what = "names a section, not a value" if inside else "unknown key path"
             raise ConfigError(f"{file}: {path}: {what}")

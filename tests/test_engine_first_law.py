@@ -1,16 +1,17 @@
-"""The engine's cylinder as a single-zone first-law cycle (tests/first_law_cycle.py): its
-integration checked by Cantera, its first law against the engine's residual, and what it
-says of the Willans idle fuel (docs/modelling.md §6.11)."""
+"""The engine's cylinder as a single-zone first-law cycle
+(:mod:`exms_gym.components.engine_first_law`): its integration checked by Cantera, its
+first law against the engine's residual, what it says of the Willans idle fuel, and the
+``first_law`` reading of the profile m_atv-first-law (docs/modelling.md §6.11)."""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-import first_law_cycle as flc
 import gas_balances as gb
 import numpy as np
 import pytest
 
+from exms_gym.components import engine_first_law as flc
 from exms_gym.components.engine import RPM_TO_RAD_S, DieselEngine
 from exms_gym.components.thermo import SPECIES
 from exms_gym.config import load_vehicle_config
@@ -63,7 +64,7 @@ def test_an_adiabatic_near_instant_burn_delivers_the_fuel_air_otto_cycle_work():
     w = np.array([IDLE_W, 1500.0 * RPM_TO_RAD_S, RATED_W])
     tau = np.array([0.0, 700.0, ENGINE.full_load_torque_nm(RATED_W)])
     p_fuel = ENGINE.fuel_power_w(w, tau)
-    cyc = flc.run(ENGINE, w, p_fuel, -0.5, 1.0, woschni_scale=0.0, n_crank=1440)
+    cyc = flc.run_cycle(ENGINE, w, p_fuel, -0.5, 1.0, woschni_scale=0.0, n_crank=1440)
     n_fuel = (cyc.n_end - cyc.n_ivc)[:, 2] / ENGINE.fuel.x  # CO2 formed per fuel mole
     for i in range(w.size):
         expected = _otto_work_j(cyc.t_ivc_k[i], cyc.p_ivc_pa[i], cyc.n_ivc[i], cyc.n_end[i],
@@ -79,10 +80,10 @@ def test_a_longer_burn_and_the_wall_heat_each_cost_work():
     w = np.full(3, 1500.0 * RPM_TO_RAD_S)
     p_fuel = ENGINE.fuel_power_w(w, 700.0)
     burns = np.array([10.0, 40.0, 80.0])
-    adiabatic = flc.run(ENGINE, w, p_fuel, -burns / 2.0, burns, woschni_scale=0.0)
+    adiabatic = flc.run_cycle(ENGINE, w, p_fuel, -burns / 2.0, burns, woschni_scale=0.0)
     assert np.all(np.diff(adiabatic.w_ind_w) < 0.0)  # nearer constant volume, more work
     assert np.allclose(adiabatic.q_wall_w, 0.0)
-    cooled = flc.run(ENGINE, w, p_fuel, -burns / 2.0, burns)
+    cooled = flc.run_cycle(ENGINE, w, p_fuel, -burns / 2.0, burns)
     assert np.all(cooled.q_wall_w > 0.0)
     assert np.all(cooled.w_ind_w < adiabatic.w_ind_w)
     assert np.all(cooled.t_peak_k < adiabatic.t_peak_k)
@@ -91,7 +92,7 @@ def test_a_longer_burn_and_the_wall_heat_each_cost_work():
 def _phased_to(w, p_fuel, target_w, burn_deg, scale):
     """The cycle at the retarded start that delivers ``target_w`` (linear between starts)."""
     starts = np.arange(-25.0, 61.0, 1.0)
-    cyc = flc.run(ENGINE, np.full(starts.size, w), np.full(starts.size, p_fuel), starts,
+    cyc = flc.run_cycle(ENGINE, np.full(starts.size, w), np.full(starts.size, p_fuel), starts,
                   burn_deg, woschni_scale=scale)  # fmt: skip
     ratio = cyc.w_ind_w / target_w
     top = int(np.argmax(ratio))
@@ -99,7 +100,7 @@ def _phased_to(w, p_fuel, target_w, burn_deg, scale):
     k = top + int(np.argmax(ratio[top:] < 1.0))
     a = (ratio[k - 1] - 1.0) / (ratio[k - 1] - ratio[k])
     start = starts[k - 1] + a
-    return flc.run(ENGINE, np.array([w]), np.array([p_fuel]), start, burn_deg,
+    return flc.run_cycle(ENGINE, np.array([w]), np.array([p_fuel]), start, burn_deg,
                    woschni_scale=scale)  # fmt: skip
 
 
@@ -154,7 +155,7 @@ def test_the_willans_idle_fuel_cannot_drive_the_engines_friction_through_a_first
     assert 8.0e3 < willans < 8.4e3 and 16.0e3 < DOE_IDLE_FUEL_W < 17.5e3
     fuels = np.array([willans, DOE_IDLE_FUEL_W])
     f, s, b = np.meshgrid(fuels, STARTS_DEG, BURNS_DEG, indexing="ij")
-    cyc = flc.run(ENGINE, np.full(f.size, IDLE_W), f.ravel(), s.ravel(), b.ravel(),
+    cyc = flc.run_cycle(ENGINE, np.full(f.size, IDLE_W), f.ravel(), s.ravel(), b.ravel(),
                   woschni_scale=RATED_SHARE_SCALE)  # fmt: skip
     best = cyc.w_ind_w.reshape(f.shape).max(axis=(1, 2))
     assert best[0] < 0.75 * p_fric
@@ -171,3 +172,66 @@ def test_with_the_doe_idle_fuel_the_first_law_cycle_leaves_a_diesels_idle_exhaus
     assert exhaust.rise_w == pytest.approx(residual, rel=0.0, abs=1e-3 * DOE_IDLE_FUEL_W)
     assert 370.0 < exhaust.t_k < 450.0
     assert float(ENGINE.evaluate(IDLE_W, 0.0).t_exh_k) < 340.0  # the model's, §6.11
+
+
+# ---- the reading: m_atv-first-law's engine -------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def first_law() -> DieselEngine:
+    from exms_gym.profiles import load_vehicle
+
+    cfg = load_vehicle("m_atv-first-law").cfg
+    assert cfg.engine.first_law and not CFG.engine.first_law
+    return DieselEngine(cfg.engine, cfg.reference)
+
+
+def test_the_first_law_engines_exhaust_is_its_cycles_at_the_phasing_nodes(first_law):
+    """The non-tautological first law of the reading: at nodes of the phasing grid (one
+    with the fuel raised), the engine's exhaust enthalpy (its residual) is the one the
+    cycle's end state gives, by Cantera states; and the cycle delivers P_eng + P_fric."""
+    fl = first_law.first_law
+    nodes = [(0, 0), (10, 8), (26, 16), (0, 16)]  # idle, mid-map, rated, 800 rpm full load
+    assert fl.fuel_factor[0, 0] > 1.2 and fl.fuel_factor[26, 16] == 1.0
+    for i, j in nodes:
+        w = float(fl.speed_rad_s[i])
+        tau = float(fl.load[j] * first_law.full_load_torque_nm(w))
+        p = first_law.evaluate(w, tau)
+        start = fl.start_deg[i, j]
+        cyc = flc.run_cycle(first_law, np.array([w]), np.array([float(p.p_fuel_w)]), start,
+                            fl.burn_deg)  # fmt: skip
+        target = float(p.p_eng_w + p.p_fric_w)
+        assert cyc.w_ind_w[0] == pytest.approx(target, rel=1e-4), (i, j)
+        assert cyc.q_wall_w[0] == pytest.approx(float(p.q_cyl_w), rel=1e-6), (i, j)
+        exhaust = _exhaust(cyc, w, float(p.p_fuel_w))
+        assert exhaust.rise_w == pytest.approx(float(p.h_exh_w), abs=1e-3 * float(p.p_fuel_w))
+        assert exhaust.t_k == pytest.approx(float(p.t_exh_k), abs=5.0), (i, j)
+
+
+def test_the_first_law_reading_changes_the_cylinder_and_the_fuel_it_cannot_deliver_only(
+    first_law,
+):
+    """Brake work, friction and the envelope are the Seiliger engine's; the fuel is the
+    Willans line's wherever the cycle delivers its work (from 1,250 rpm at a quarter load
+    and more) and above it elsewhere; both balances close, X_others <= 0 over the map."""
+    w = np.linspace(800.0, 2100.0, 53)[:, None] * RPM_TO_RAD_S
+    tau = np.linspace(0.0, 1.0, 41)[None, :] * ENGINE.full_load_torque_nm(w)
+    a, b = ENGINE.evaluate(w, tau), first_law.evaluate(w, tau)
+    for name in ("p_eng_w", "p_fric_w", "x_work_w", "x_fric_w", "feasible"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert np.all(b.p_fuel_w >= a.p_fuel_w * (1.0 - 1e-12))
+    reached = (w >= 1250.0 * RPM_TO_RAD_S) & (tau >= 0.25 * ENGINE.full_load_torque_nm(w))
+    np.testing.assert_allclose(b.p_fuel_w[reached], a.p_fuel_w[reached], rtol=1e-12)
+    assert np.max(b.p_fuel_w / a.p_fuel_w) > 1.2  # idle
+    assert np.all(np.abs(b.energy_residual_w()) < 1e-6 * b.p_fuel_w)
+    assert np.all(np.abs(b.exergy_residual_w()) < 1e-6 * b.x_fuel_w)
+    assert np.all(b.x_others_w < 0.0)
+    assert np.all(b.t_cyl_k < a.t_cyl_k)  # the gas that loses its heat is cooler
+    assert np.all(np.isfinite(b.t_exh_k)) and np.all(b.t_exh_k > 350.0)
+
+
+def test_a_first_law_cycle_without_a_burn_duration_is_refused():
+    from exms_gym.config import ConfigError, with_overrides
+
+    with pytest.raises((ConfigError, ValueError), match="burn_duration_deg"):
+        with_overrides(CFG, {"engine.cycle_model": "first_law"}, file="test")

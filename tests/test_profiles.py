@@ -252,7 +252,7 @@ def test_the_paper_wall_temperature_gives_the_papers_least_heat_exergy():
     from exms_gym.components.engine import DieselEngine
 
     idle = {}
-    for name in PROFILES:
+    for name in ("m_atv", "m_atv-paper"):
         cfg = load_vehicle(name).cfg
         idle[name] = DieselEngine(cfg.engine, cfg.reference).evaluate(800 * np.pi / 30, 0.0)
     assert -float(idle["m_atv-paper"].x_heat_w) == pytest.approx(2400.0, abs=10.0)

@@ -278,7 +278,8 @@ def test_the_command_line_refuses_an_unknown_profile_in_one_line(tmp_path):
                                    "m_atv,nope", "--horizon-s", "10"])  # fmt: skip
     assert res.exit_code == 2
     assert res.output.strip().splitlines()[-1] == (
-        "error: unknown vehicle profile 'nope'; expected one of m_atv, m_atv-paper or a "
+        "error: unknown vehicle profile 'nope'; expected one of m_atv, m_atv-paper, "
+        "m_atv-first-law or a "
         "vehicle YAML file (--profiles)"
     )
     assert not (tmp_path / "r" / "maps").exists()

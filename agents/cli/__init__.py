@@ -45,19 +45,24 @@ def reproduce(
     overwrite: bool = typer.Option(
         False, "--overwrite", help="Start over: empty --out first (else a rerun resumes)."
     ),
-    profiles: str = typer.Option(
-        "m_atv,m_atv-paper",
+    profiles: str | None = typer.Option(
+        None,
         "--profiles",
-        help="Vehicle profiles, comma-separated: each gets the maps, "
-        "the DP and the findings, the first also the fronts and the evaluation.",
+        help="Vehicle profiles, comma-separated: each gets the maps, the DP and the findings, "
+        "the first also the fronts and the evaluation (default: m_atv,m_atv-paper,m_atv-first-law).",
     ),
 ) -> None:
     """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report.
 
     Writes index.html and findings.json (the paper's findings against ours) into --out.
     A rerun into the same folder resumes: the parts that are up to date are skipped."""
+    from agents.reproduce import PROFILES
     from agents.reproduce import reproduce as run
     from dp_benchmark.checkpoint import SolveInterrupted
+
+    chosen = (
+        PROFILES if profiles is None else tuple(p.strip() for p in profiles.split(",") if p.strip())
+    )
 
     try:
         with refusing():  # an unknown grid, a bad horizon or folder, an invalid configuration
@@ -67,7 +72,7 @@ def reproduce(
                 retrain=retrain,
                 horizon_s=horizon_s,
                 overwrite=overwrite,
-                profiles=tuple(p.strip() for p in profiles.split(",") if p.strip()),
+                profiles=chosen,
             )
     except SolveInterrupted as err:  # the parts done are kept, the DP solve checkpointed
         typer.echo(f"{err}; run the same command again to resume", err=True)

@@ -14,7 +14,10 @@ from contextlib import contextmanager
 
 import typer
 
-__all__ = ["fail", "option_name", "refusing"]
+__all__ = ["VEHICLE_HELP", "fail", "option_name", "refusing"]
+
+#: the ``--vehicle`` option's help: the shipped profiles, the default first, or a file
+VEHICLE_HELP = "m_atv (default) | m_atv-paper | m_atv-first-law | FILE."
 
 
 def option_name(argument: str, options: Mapping[str, str] | None = None) -> str:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import typer
 
-from agents.cli.common import fail, refusing
+from agents.cli.common import VEHICLE_HELP, fail, refusing
 
 app = typer.Typer(help="Dynamic Programming benchmark.", no_args_is_help=True)
 
@@ -30,7 +30,7 @@ _BACKEND = typer.Option(
 )  # fmt: skip
 _DEVICE = typer.Option("cpu", "--device", help="Where the torch backend runs: cpu | cuda.")
 _DTYPE = typer.Option("float32", "--dtype", help="float32 | float64 (float64: torch backend).")
-_VEHICLE = typer.Option(None, "--vehicle", help="Vehicle: m_atv (default) | m_atv-paper | FILE.")
+_VEHICLE = typer.Option(None, "--vehicle", help="Vehicle: " + VEHICLE_HELP)
 
 
 def _one_source(mission: str | None, cycle: str | None) -> None:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from agents.cli.common import fail, refusing
+from agents.cli.common import VEHICLE_HELP, fail, refusing
 
 
 def _split(text: str) -> list[str]:
@@ -52,9 +52,7 @@ def evaluate(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
     ] = False,
-    vehicle: Annotated[
-        str | None, typer.Option("--vehicle", help="m_atv (default) | m_atv-paper | FILE.")
-    ] = None,
+    vehicle: Annotated[str | None, typer.Option("--vehicle", help=VEHICLE_HELP)] = None,
 ) -> None:
     """Write results.csv, figures per mission and objective, and report.html.
 

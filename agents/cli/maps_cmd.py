@@ -8,14 +8,12 @@ from typing import Annotated, Any
 
 import typer
 
-from agents.cli.common import refusing
+from agents.cli.common import VEHICLE_HELP, refusing
 
 
 def maps(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
-    vehicle: Annotated[
-        str | None, typer.Option("--vehicle", help="m_atv (default) | m_atv-paper | FILE.")
-    ] = None,
+    vehicle: Annotated[str | None, typer.Option("--vehicle", help=VEHICLE_HELP)] = None,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
     ] = False,

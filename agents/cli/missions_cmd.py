@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from agents.cli.common import refusing
+from agents.cli.common import VEHICLE_HELP, refusing
 
 app = typer.Typer(help="Driving missions: list the shipped ones, show one.", no_args_is_help=True)
 
@@ -60,9 +60,7 @@ def show(
     aux_kw: Annotated[
         float | None, typer.Option("--aux-kw", help="Override the auxiliary load (kW).")
     ] = None,
-    vehicle: Annotated[
-        str | None, typer.Option("--vehicle", help="m_atv (default) | m_atv-paper | FILE.")
-    ] = None,
+    vehicle: Annotated[str | None, typer.Option("--vehicle", help=VEHICLE_HELP)] = None,
 ) -> None:
     """Print a mission's figures (duration, distance, wheel power and energy, regeneration)."""
     from rich.console import Console

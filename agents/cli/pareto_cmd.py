@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from agents.cli.common import VEHICLE_HELP
+
 
 def pareto(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
@@ -22,9 +24,7 @@ def pareto(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
     ] = False,
-    vehicle: Annotated[
-        str | None, typer.Option("--vehicle", help="m_atv (default) | m_atv-paper | FILE.")
-    ] = None,
+    vehicle: Annotated[str | None, typer.Option("--vehicle", help=VEHICLE_HELP)] = None,
 ) -> None:
     """Write front.csv (weights, the three totals, SOC_f, T_gen,max) and front.png."""
     from agents.cli.common import refusing

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from agents.cli.common import refusing
+from agents.cli.common import VEHICLE_HELP, refusing
 
 
 def sensitivity(
@@ -18,9 +18,7 @@ def sensitivity(
         "--study",
         help="Study YAML file (default: the shipped configs/sweeps/sensitivity.yaml).",
     ),
-    vehicle: str = typer.Option(
-        None, "--vehicle", help="The base of the study: m_atv (default) | m_atv-paper | FILE."
-    ),
+    vehicle: str = typer.Option(None, "--vehicle", help="The base of the study: " + VEHICLE_HELP),
     in_process: bool = typer.Option(
         False, "--in-process", help="Run one after another in this process, without Ray."
     ),

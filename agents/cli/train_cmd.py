@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from agents.cli.common import refusing
+from agents.cli.common import VEHICLE_HELP, refusing
 
 
 def train(
@@ -43,9 +43,7 @@ def train(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
     ] = False,
-    vehicle: Annotated[
-        str | None, typer.Option("--vehicle", help="m_atv (default) | m_atv-paper | FILE.")
-    ] = None,
+    vehicle: Annotated[str | None, typer.Option("--vehicle", help=VEHICLE_HELP)] = None,
 ) -> None:
     """Train a policy; the evaluation callback logs its SOC-corrected gap to the DP.
 

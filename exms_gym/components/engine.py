@@ -118,13 +118,16 @@ from numpy.typing import ArrayLike, NDArray
 from exms_gym.checks import finite as _finite
 from exms_gym.components import thermo
 from exms_gym.components.engine_cycle import SeiligerCycle
+from exms_gym.components.engine_first_law import FirstLawMap
 from exms_gym.components.thermo import AR, CO2, H2O, N2, O2, R_GAS
 from exms_gym.config import EngineConfig, ReferenceConfig
+from exms_gym.digest import digest
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
+_FIRST_LAW_MAPS: dict[str, FirstLawMap] = {}  # phased once per engine config and process
 _CHUNK = 8192
 _RTOL = 1e-9
 
@@ -236,8 +239,15 @@ class DieselEngine:
 
         # largest fuel energy per cycle on the full-load curve: the boost's full scale
         w = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 401)
-        q = self.fuel_power_w(w, self.full_load_torque_nm(w)) * 4.0 * np.pi / w
+        q = self.willans_fuel_power_w(w, self.full_load_torque_nm(w)) * 4.0 * np.pi / w
         self._q_cycle_max_j = float(q.max())
+        # the first-law cycle's phasing over the map (docs/modelling.md §6.11), or None
+        self.first_law: FirstLawMap | None = None
+        if cfg.first_law:
+            key = digest(cfg.model_dump(mode="json"), reference.model_dump(mode="json"))
+            if key not in _FIRST_LAW_MAPS:
+                _FIRST_LAW_MAPS[key] = FirstLawMap(self)
+            self.first_law = _FIRST_LAW_MAPS[key]
 
     # ---- envelope -------------------------------------------------------------------
     @property
@@ -295,11 +305,21 @@ class DieselEngine:
         """Willans slope e(omega), linear in the table, constant beyond it."""
         return np.interp(np.asarray(speed_rad_s, dtype=np.float64), self._we_speed, self._we_eff)
 
-    def fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
-        """LHV m_f = (P_eng + P_fric)/e(omega), W (no envelope check)."""
+    def willans_fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
+        """The Willans line's (P_eng + P_fric)/e(omega), W (no envelope check)."""
         w = np.asarray(speed_rad_s, dtype=np.float64)
         tau = np.asarray(torque_nm, dtype=np.float64)
         return (w * tau + self.friction_power_w(w)) / self.willans_efficiency(w)
+
+    def fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
+        """LHV m_f, W (no envelope check): the Willans line's, raised by the first-law
+        cycle's factor where that cycle cannot deliver its work (docs/modelling.md §6.11)."""
+        p_fuel = self.willans_fuel_power_w(speed_rad_s, torque_nm)
+        if self.first_law is None:
+            return p_fuel
+        w, tau = np.broadcast_arrays(np.asarray(speed_rad_s, float), np.asarray(torque_nm, float))
+        factor = self.first_law.lookup(w.ravel(), tau.ravel())["fuel_factor"]
+        return p_fuel * factor.reshape(w.shape)
 
     def air_path(
         self, speed_rad_s: ArrayLike, p_fuel_w: ArrayLike
@@ -375,6 +395,9 @@ class DieselEngine:
         p_eng = w * tau
         p_fric = self.friction_power_w(w)
         p_fuel = (p_eng + p_fric) / self.willans_efficiency(w)
+        first_law = None if self.first_law is None else self.first_law.lookup(w, tau)
+        if first_law is not None:
+            p_fuel = p_fuel * first_law["fuel_factor"]
         m_f = p_fuel / c.lhv_j_per_kg
         n_f = m_f / fuel.molar_mass_kg_per_mol
 
@@ -390,7 +413,11 @@ class DieselEngine:
         n_exh = n_f * nu_e.sum(axis=-1)
 
         # 3., 4. in-cylinder cycle: wall heat, T_cyl and P_cyl
-        q_cyl, t_cyl, p_cyl = self.cycle.wall_heat(w, p_fuel, p_im, n_air, f_i)
+        if first_law is None:
+            q_cyl, t_cyl, p_cyl = self.cycle.wall_heat(w, p_fuel, p_im, n_air, f_i)
+        else:
+            q_cyl = first_law["wall_share"] * p_fuel
+            t_cyl, p_cyl = first_law["t_cyl_k"], first_law["p_cyl_pa"]
 
         # 5. exhaust
         h_exh = p_fuel - p_eng - q_cyl - p_fric
