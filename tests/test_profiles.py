@@ -83,6 +83,27 @@ def test_m_atv_paper_is_m_atv_with_the_literal_readings():
     assert "29.126" in paper.sources["generator.thermal_capacity_j_per_k"]
 
 
+def test_m_atv_first_law_is_m_atv_with_the_first_law_cycle_and_its_scale():
+    """An optional reading (absent from m_atv, None) set by an overlay: the overlay's keys
+    and their sources, every other value m_atv's; leaving the reading out is no value, so
+    m_atv keeps the digest its shipped results record."""
+    import json
+
+    first, base = load_vehicle("m_atv-first-law"), load_vehicle()
+    assert base.cfg.engine.cycle_model is None and not base.cfg.engine.first_law
+    assert first.cfg.engine.first_law and first.cfg.engine.burn_duration_deg == 40.0
+    a, b = _flat(first.cfg), _flat(base.cfg)
+    assert {k for k in a if a[k] != b[k]} == {
+        "engine.cycle_model", "engine.burn_duration_deg", "engine.woschni_scale"}  # fmt: skip
+    assert set(first.sources) - set(base.sources) == {
+        "engine.cycle_model", "engine.burn_duration_deg"}  # fmt: skip
+    assert "Calibrated" in first.sources["engine.woschni_scale"]
+    from exms_gym.config import shipped_path
+
+    meta = shipped_path("agents", "data", "policies", "ppo-fuel", "meta.json")
+    assert json.loads(meta.read_text())["vehicle_digest"] == base.digest
+
+
 def _write(path: Path, data) -> Path:
     path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
     return path

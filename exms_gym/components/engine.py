@@ -38,7 +38,10 @@ The intake air is the reference environment's composition (humid, inert rest as 
 3. In-cylinder state (:mod:`.engine_cycle`): an air-standard Seiliger cycle per operating
 point, resolved over the closed part of the cycle on ``n_crank`` crank angles clustered
 at TDC, with Woschni's wall heat integrated over it: Q_cyl, the net wall heat (W, > 0
-leaving the gas).
+leaving the gas). With ``cycle_model: first_law`` (docs/modelling.md §6.11) Q_cyl, T_cyl
+and P_cyl come instead from the single-zone first-law cycle of :mod:`.engine_first_law`,
+phased over the map to deliver P_eng + P_fric, and the fuel is the Willans line's times
+that cycle's factor (> 1 where the line asks more work than the cycle gives).
 
 4. Mean in-cylinder temperature and pressure (Table 1's T_cyl, P_cyl, :mod:`.engine_cycle`):
 the entropic means over the crank angles at which heat leaves the gas (T > T_w),
@@ -106,6 +109,8 @@ Parameter | Unit | Default | Source
 ``boost_pressure_ratio_max`` (PR_max) | - | 2.6 | calibrated: lambda on the full-load curve
 ``boost_load_exponent`` (k) | - | 1.5 | calibrated: lambda on the full-load curve
 ``intake_temp_full_load_k`` (T_im,fl) | K | 325 | docs/modelling.md §6 (intercooler outlet)
+``cycle_model`` | - | absent (Seiliger) | docs/modelling.md §6.11 (``first_law``: m_atv-first-law)
+``burn_duration_deg`` | deg | 40 (first_law only) | docs/modelling.md §6.11 (Wiebe, Heywood §9.2.1)
 """
 
 from __future__ import annotations

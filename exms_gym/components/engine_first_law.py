@@ -44,7 +44,6 @@ with the geometry, ``woschni_scale`` and ``wall_temp_k`` of the trace.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -244,7 +243,7 @@ _WORK_RTOL = 1e-5
 
 
 class FirstLawMap:
-    """The phased first-law cycle over (speed, load) and its bicubic splines.
+    """The phased first-law cycle over (speed, load) and its splines.
 
     ``fuel_factor`` (>= 1: the fuel over the Willans line's), ``wall_share`` (Q_w over
     the fuel), ``t_cyl_k``, ``p_cyl_pa`` at the grid's nodes; :meth:`lookup` interpolates.
@@ -339,10 +338,3 @@ class FirstLawMap:
         out = {name: s.ev(w, load) for name, s in self._splines.items()}
         out["fuel_factor"] = np.maximum(out["fuel_factor"], 1.0)
         return out
-
-    def record(self) -> dict[str, Any]:
-        """Figures of the phasing for reports: where the fuel is raised, and by how much."""
-        raised = self.fuel_factor > 1.0 + 1e-9
-        return {"points": int(self.fuel_factor.size), "raised": int(raised.sum()),
-                "max_fuel_factor": float(self.fuel_factor.max()),
-                "wall_share_range": [float(self.wall_share.min()), float(self.wall_share.max())]}  # fmt: skip
