@@ -81,6 +81,7 @@ TEXT_FILES = {
     "overlay_loop_b.yaml": "base: overlay_loop_a.yaml\n",
     "overlay_reading.yaml": "base: m_atv\ngenerator.friction_law: {value: linear, source: s}\n",
     "overlay_section.yaml": "base: m_atv-paper\nengine: {value: 1, source: s}\n",
+    "overlay_first_law.yaml": "base: m_atv\nengine.cycle_model: {value: first_law, source: s}\n",
     # grid files
     "dsoc_zero.yaml": "d_soc: 0\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
     "dsoc_nan.yaml": "d_soc: .nan\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
@@ -157,6 +158,8 @@ CLI_CASES = [
     ("solve-vehicle-profile", SOLVE + " --vehicle paper", ["'paper'", "m_atv-paper", "--vehicle"]),
     ("solve-vehicle-reading", SOLVE + " --vehicle {overlay_reading_yaml}",
      ["overlay_reading.yaml", "generator.friction_law", "--vehicle"]),
+    ("solve-vehicle-first-law", SOLVE + " --vehicle {overlay_first_law_yaml}",
+     ["overlay_first_law.yaml", "cycle_model first_law needs burn_duration_deg", "--vehicle"]),
     ("solve-vehicle-problem", "dp solve --problem {afile} --vehicle m_atv-paper " + DP,
      ["--vehicle", "--problem"]),
     ("solve-problem-csv", "dp solve --problem {problem_csv} " + DP, ["'.csv'", "--problem"]),
