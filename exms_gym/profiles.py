@@ -144,18 +144,15 @@ def _base_file(base: Any, file: Path) -> Path:
     return path
 
 
-def _optional_key(path: str) -> bool:
-    """Whether ``path`` names an optional reading, one a configuration may leave out
-    (its default ``None``; e.g. ``engine.cycle_model``)."""
-    model: Any = VehicleConfig
-    *sections, key = path.split(".")
-    for name in sections:
-        field = getattr(model, "model_fields", {}).get(name)
-        if field is None or not isinstance(field.annotation, type):
+def _left_out(cfg: VehicleConfig, path: str) -> bool:
+    """Whether ``path`` names an optional reading that ``cfg`` leaves out (``None``, e.g.
+    ``engine.cycle_model``): an overlay may set it though its base has no leaf there."""
+    node: Any = cfg.model_dump()
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
             return False
-        model = field.annotation
-    field = getattr(model, "model_fields", {}).get(key)
-    return field is not None and not field.is_required() and field.default is None
+        node = node[part]
+    return node is None
 
 
 def _read_file(file: Path, chain: tuple[Path, ...]) -> tuple[VehicleConfig, dict[str, str]]:
@@ -178,7 +175,7 @@ def _read_file(file: Path, chain: tuple[Path, ...]) -> tuple[VehicleConfig, dict
     if rest:
         _flat_leaves(rest, "", file, leaves)
     for path in leaves:  # a section or a key the base does not have (but may leave out)
-        if path not in sources and not _optional_key(path):
+        if path not in sources and not _left_out(cfg, path):
             inside = [k for k in sources if k.startswith(path + ".")]
             what = "names a section, not a value" if inside else "unknown key path"
             raise ConfigError(f"{file}: {path}: {what}")
