@@ -399,7 +399,7 @@ class DieselEngine:
         # 1. friction and fuel
         p_eng = w * tau
         p_fric = self.friction_power_w(w)
-        p_fuel = (p_eng + p_fric) / self.willans_efficiency(w)
+        p_fuel = self.willans_fuel_power_w(w, tau)
         first_law = None if self.first_law is None else self.first_law.lookup(w, tau)
         if first_law is not None:
             p_fuel = p_fuel * first_law["fuel_factor"]

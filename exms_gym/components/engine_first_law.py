@@ -275,7 +275,6 @@ class FirstLawMap:
         self.wall_share = (run.q_wall_w / (willans * factor)).reshape(shape)
         self.t_cyl_k = run.t_cyl_k.reshape(shape)
         self.p_cyl_pa = run.p_cyl_pa.reshape(shape)
-        self.t_peak_k = run.t_peak_k.reshape(shape)
         # bicubic, but the fuel factor bilinear: it has a kink where it leaves 1, and a
         # cubic would ring there, raising the fuel where the cycle delivers the Willans work
         self._splines = {
