@@ -20,7 +20,7 @@ REPEAT = 3
 
 def main() -> None:
     from exms_gym.components.engine import RPM_TO_RAD_S, DieselEngine
-    from exms_gym.components.engine_first_law import N_LOADS, SPEED_STEP_RPM, FirstLawMap
+    from exms_gym.components.engine_first_law import FirstLawMap
     from exms_gym.profiles import load_vehicle
 
     trace_cfg = load_vehicle("m_atv").cfg
@@ -28,10 +28,10 @@ def main() -> None:
     trace = DieselEngine(trace_cfg.engine, trace_cfg.reference)
     law = DieselEngine(law_cfg.engine, law_cfg.reference)  # phases once (untimed here)
 
-    e = trace_cfg.engine
-    n_speed = int(round((e.speed_max_rpm - e.speed_min_rpm) / SPEED_STEP_RPM)) + 1
-    w = np.repeat(np.linspace(trace.speed_min_rad_s, trace.speed_max_rad_s, n_speed), N_LOADS)
-    tau = np.tile(np.linspace(0.0, 1.0, N_LOADS), n_speed) * trace.full_load_torque_nm(w)
+    fl = law.first_law  # its grid's points, for the trace to evaluate
+    assert fl is not None
+    w = np.repeat(fl.speed_rad_s, fl.load.size)
+    tau = np.tile(fl.load, fl.speed_rad_s.size) * trace.full_load_torque_nm(w)
     grid_s = best_of(lambda: trace.evaluate(w, tau), REPEAT)
     phase_s = best_of(lambda: FirstLawMap(law), 1)
     print(f"phasing the first-law cycle over {w.size} points: {phase_s:.1f} s, against "

@@ -174,6 +174,13 @@ def test_a_cycle_of_bases_is_refused(tmp_path):
         load_vehicle(tmp_path / "self.yaml")
 
 
+def test_the_vehicle_options_help_names_every_shipped_profile():
+    from agents.cli.common import VEHICLE_HELP
+
+    assert VEHICLE_HELP.split(" | ") == [f"{DEFAULT_PROFILE} (default)",
+                                         *(p for p in PROFILES if p != DEFAULT_PROFILE), "FILE."]  # fmt: skip
+
+
 def test_an_unknown_profile_lists_the_shipped_ones(tmp_path):
     with pytest.raises(ConfigError, match="unknown vehicle profile 'm_atvv'; expected one of "
                        "m_atv, m_atv-paper"):  # fmt: skip
