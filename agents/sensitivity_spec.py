@@ -127,14 +127,25 @@ def _format(file: str, err: ValidationError) -> StudyError:
     return StudyError(validation_lines(file, err, "sensitivity study"))
 
 
-def value_at(cfg: VehicleConfig, path: str) -> Any:
-    """The configured value at a dotted key path (``None`` if it names none or a section)."""
+_NO_KEY = object()
+
+
+def _leaf(cfg: VehicleConfig, path: str) -> Any:
+    """The value at a dotted key path, ``_NO_KEY`` if it names none or a section (an
+    optional reading left out is a key, holding ``None``)."""
     node: Any = cfg.model_dump()
     for part in path.split("."):
         if not isinstance(node, dict) or part not in node:
-            return None
+            return _NO_KEY
         node = node[part]
-    return None if isinstance(node, dict) else node
+    return _NO_KEY if isinstance(node, dict) else node
+
+
+def value_at(cfg: VehicleConfig, path: str) -> Any:
+    """The configured value at a dotted key path (``None`` if it names none or a section,
+    or an optional reading the configuration leaves out)."""
+    node = _leaf(cfg, path)
+    return None if node is _NO_KEY else node
 
 
 def _is_number(v: Any) -> bool:
@@ -159,12 +170,12 @@ def _check_parameter(name: str, p: Parameter, base: VehicleConfig, file: str) ->
         raise _fail(file, f"{at}.scale", "give at least one key path")
     for key in p.keys:
         where = f"{at}.set" if p.set is not None else f"{at}.scale"
-        if value_at(base, key) is None:
+        if _leaf(base, key) is _NO_KEY:
             raise _fail(file, where, f"{key}: unknown key path of the vehicle configuration")
         if p.scale is not None and not _is_number(value_at(base, key)):
             raise _fail(file, where, f"{key}: a scaled key must hold a number")
     for key in p.with_:
-        if value_at(base, key) is None:
+        if _leaf(base, key) is _NO_KEY:
             raise _fail(file, f"{at}.with", f"{key}: unknown key path of the vehicle configuration")
         if key in p.keys:
             raise _fail(file, f"{at}.with", f"{key}: the parameter's own key")

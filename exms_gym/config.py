@@ -237,6 +237,9 @@ class EngineConfig(_Section):
     # optional readings (docs/modelling.md §6.11): absent, the Seiliger trace of §6.8
     cycle_model: Literal["seiliger", "first_law"] | None = None
     burn_duration_deg: float | None = Field(default=None, gt=0.0, lt=180.0)
+    # optional reading (docs/modelling.md §6.12): absent, the Willans line down to no load
+    light_load_fuel: Literal["vecto_6_9l", "vecto_12_7l"] | None = None
+    light_load_fade: float | None = Field(default=None, gt=0.0, lt=1.0)
 
     @property
     def first_law(self) -> bool:
@@ -257,6 +260,7 @@ class EngineConfig(_Section):
             )
         if self.speed_max_rpm <= self.speed_min_rpm:
             raise ValueError("speed_max_rpm must exceed speed_min_rpm")
+        self._light_load()
         _strictly_increasing("full_load_speed_rpm", self.full_load_speed_rpm)
         _strictly_increasing("willans_speed_rpm", self.willans_speed_rpm)
         if len(self.full_load_speed_rpm) != len(self.full_load_torque_nm):
@@ -269,6 +273,22 @@ class EngineConfig(_Section):
         if lo > self.speed_min_rpm or hi < self.speed_max_rpm:
             raise ValueError("full_load_speed_rpm must cover [speed_min_rpm, speed_max_rpm]")
         return self
+
+    def _light_load(self) -> None:
+        from exms_gym.components.published_no_load import BY_KEY
+
+        if (self.light_load_fuel is None) != (self.light_load_fade is None):
+            raise ValueError("light_load_fuel and light_load_fade go together: set both or neither")
+        if self.light_load_fuel is None:
+            return
+        rpm = BY_KEY[self.light_load_fuel].speed_rpm
+        lo, hi = rpm[0], rpm[-1]
+        if lo > self.speed_min_rpm or hi < self.speed_max_rpm:
+            raise ValueError(
+                f"light_load_fuel {self.light_load_fuel} is published at {lo:g}-{hi:g} rpm, "
+                f"which does not cover the engine's {self.speed_min_rpm:g}-"
+                f"{self.speed_max_rpm:g} rpm"
+            )
 
     @property
     def displacement_m3(self) -> float:

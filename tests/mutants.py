@@ -240,6 +240,16 @@ def _soc_correction_sign(original: property) -> property:
     return property(params, doc=original.__doc__)
 
 
+def _rise_at_no_load(args, kwargs):
+    published, willans, load, fade = args
+    return (published, willans, np.zeros_like(np.asarray(load, float)), fade), kwargs
+
+
+def _published_fuel_x1_1(by_key):
+    return {k: dataclasses.replace(m, fuel_g_h=tuple(1.1 * g for g in m.fuel_g_h))
+            for k, m in by_key.items()}  # fmt: skip
+
+
 def _negate(key: str) -> Patch:
     return rewrite_result(lambda out, a, kw: {**out, key: -out[key]})
 
@@ -260,6 +270,7 @@ T_GENSET = "tests/test_genset.py"
 T_MAPS = "tests/test_maps.py"
 T_THERMO = "tests/test_thermo.py"
 T_READINGS = "tests/test_readings.py"
+T_LIGHT_LOAD = "tests/test_light_load_fuel.py"
 T_DP = ("tests/test_dp_solver.py", "tests/test_dp_enumeration.py")
 KERNELS = "exms_gym.kernels"
 T_KERNELS = ("tests/test_kernels.py", "tests/test_powertrain.py")
@@ -322,6 +333,11 @@ FAULTS: tuple[Fault, ...] = (
     Fault("first-law-fuel-factor-x1.1", f"{ENGINE}_first_law:FirstLawMap.lookup",
           scale_result(1.1, "fuel_factor"), (T_ENGINE_FL,),
           "the phased cycle's fuel: the work it delivers is the Willans line's"),
+    Fault("light-load-fade-ignored", f"{ENGINE}:light_load_rise_w",
+          rewrite_arguments(_rise_at_no_load), (T_LIGHT_LOAD,),
+          "the light-load lift fades to nothing at light_load_fade"),
+    Fault("light-load-fuel-x1.1", f"{ENGINE}:BY_KEY", _published_fuel_x1_1, (T_LIGHT_LOAD,),
+          "the lift reaches the published no-load fuel"),
     Fault("engine-exhaust-water-doubled", f"{ENGINE}:DieselEngine._exhaust_moles",
           rewrite_result(_exhaust_water_doubled), (T_ENGINE,), "exhaust composition"),
     Fault("flow-exergy-without-chemical-part", f"{THERMO}:ReferenceEnvironment.flow_exergy_molar",

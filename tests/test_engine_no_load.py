@@ -30,14 +30,22 @@ def published_idle(engine) -> dict[str, nl.NoLoadExhaust]:
 
 @pytest.mark.parametrize("profile", ["m_atv", "m_atv-seiliger"])
 def test_the_exhaust_temperature_is_the_engines_own_closure_of_its_first_law(profile):
+    """The closure the no-load phasing reads, fed a point's fuel and exhaust enthalpy,
+    gives that point's exhaust temperature (its air path, lambda and exhaust gas alike)."""
     cfg = load_vehicle(profile).cfg
     e = DieselEngine(cfg.engine, cfg.reference)
     w = np.array([800.0, 1200.0, 1650.0, 2100.0]) * RPM_TO_RAD_S
     for tau in (np.zeros(4), 0.5 * e.full_load_torque_nm(w)):
         p = e.evaluate(w, tau)
-        for i in range(w.size):
-            t = nl.exhaust_temperature_k(e, w[i], p.p_fuel_w[i], p.h_exh_w[i])
-            assert t == pytest.approx(float(p.t_exh_k[i]), rel=0.0, abs=1e-6)
+        t = e.exhaust_temperature_k(w, p.p_fuel_w, p.h_exh_w)
+        assert np.allclose(t, p.t_exh_k, rtol=0.0, atol=1e-6)
+        # a scalar point and a column of points give the same
+        assert float(e.exhaust_temperature_k(w[0], p.p_fuel_w[0], p.h_exh_w[0])) == t[0]
+        assert e.exhaust_temperature_k(w[:, None], p.p_fuel_w[:, None], p.h_exh_w[:, None]
+                                       ).shape == (4, 1)  # fmt: skip
+    # more enthalpy in the same gas is a hotter exhaust
+    hot = e.exhaust_temperature_k(w, p.p_fuel_w, p.h_exh_w + 1e3)
+    assert np.all(hot > p.t_exh_k)
 
 
 @pytest.mark.parametrize("ref", nl.PUBLISHED, ids=lambda r: r.name)

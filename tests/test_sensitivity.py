@@ -121,6 +121,26 @@ def test_a_bad_scale_is_refused(p, where):
     assert f"parameters.m.{where}:" in str(err.value)
 
 
+LIGHT_LOAD = {"label": "light-load fuel", "unit": "τ/τ_fl", "set": "engine.light_load_fade",
+              "with": {"engine.light_load_fuel": "vecto_6_9l"}, "values": [0.03, 0.09],
+              "source": "docs/modelling.md §6.12"}  # fmt: skip
+
+
+def test_a_parameter_may_set_a_reading_the_base_leaves_out():
+    study = parse_study(_study(light=LIGHT_LOAD), base="m_atv-seiliger")
+    base, *variants = expand_study(study, "m_atv-seiliger")
+    assert base.cfg.engine.light_load_fuel is None
+    assert [(v.cfg.engine.light_load_fuel, v.cfg.engine.light_load_fade) for v in variants] == [
+        ("vecto_6_9l", 0.03), ("vecto_6_9l", 0.09)]  # fmt: skip
+    # but not scale it, nor set it to what the reading refuses, nor set half of it
+    for bad, where in (({"set": None, "scale": ["engine.light_load_fade"]}, "scale"),
+                       ({"values": [1.5]}, "values[0]"), ({"with": {}}, "values[0]")):  # fmt: skip
+        p = {k: v for k, v in {**LIGHT_LOAD, **bad}.items() if v is not None}
+        with pytest.raises(StudyError) as err:
+            parse_study(_study(light=p), "s.yaml", base="m_atv-seiliger")
+        assert f"s.yaml: parameters.light.{where}" in str(err.value)
+
+
 def test_a_bad_mission_objective_or_grid_is_refused():
     for key, bad in (("missions", ["nowhere"]), ("objectives", ["speed"]), ("grid", "nope")):
         with pytest.raises(StudyError, match=key):

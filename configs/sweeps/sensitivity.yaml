@@ -69,3 +69,10 @@ parameters:
     set: genset.p_gen_min_w
     values: [8000.0]
     source: "Paper Eq. 18 bounds P_gen below without a value and has no engine-off state (docs/modelling.md §7.2); 8 kW is the power below which the paper's ExMS 2 never runs (Paper §4, Fig. 18); docs/modelling.md §12.1"
+  light_load_fuel:
+    label: light-load fuel lifted to a published no-load fuel, fading by this share of full load
+    unit: "τ/τ_fl"
+    set: engine.light_load_fade
+    with: {engine.light_load_fuel: vecto_6_9l}
+    values: [0.03, 0.06, 0.09]
+    source: "VECTO's generic 175kW 6.8l engine (European Commission, TU Graz; EUPL 1.2): its no-load fuel, scaled to 10 L at equal MEP, lies 10-22 % above the model's at every speed (12-54 % above its Willans line's), and its rows at 0 and 96 N m set the lift's fade at 3-9 % of full-load torque; docs/modelling.md §6.11, §6.12, §12.1"

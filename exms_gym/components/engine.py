@@ -20,10 +20,11 @@ range, torque to [0, tau_fl]), for which the balances below still close.
     P_fric = FMEP V_d omega/(4 pi)                     friction and pumping power
     P_fuel = (P_eng + P_fric)/e(omega) = LHV m_f       Willans line, P_0 = P_fric
 
-with e(omega) linear in the ``willans_*`` table (held constant outside it). C1..C3 are a
-non-negative least-squares fit to the Willans intercepts of a 10 L, 261 kW map
-(P_0 = 7.0, 12.6, 16.1, 21.2 kW at 1200..2100 rpm, docs/modelling.md §6), so the intercept and
-X_fric = -P_fric are the same friction. Peak brake efficiency is about 43 %.
+with e(omega) linear in the ``willans_*`` table (held constant outside it); the optional
+light-load reading lifts it towards no load to a published map's no-load fuel (§6.12,
+:mod:`.published_no_load`). C1..C3 are a non-negative least-squares fit to the Willans
+intercepts of a 10 L, 261 kW map (P_0 = 7.0, 12.6, 16.1, 21.2 kW at 1200..2100 rpm,
+docs/modelling.md §6), so the intercept and X_fric = -P_fric are the same friction.
 
 2. Air path (no EGR, x_EGR = 0 in Table 1). Boost rises with the fuel per cycle, the
 turbocharger's drive, normalised by its largest value on the full-load curve, L in [0, 1]:
@@ -83,18 +84,12 @@ X_comb = -T0 S_gen of that reaction releasing its heat at T_cyl. X_others collec
 the pieces above leave unexplained: heat release and gas-to-gas mixing away from T_cyl,
 the gas exchange, and the gap between the Willans fuel map and the ideal cycle.
 
-Calibration (values in the ``engine`` config section; docs/modelling.md §6.10). With the
-first-law cycle, ``woschni_scale`` = 2.0 and an effective wall temperature T_w = 570 K
-(TDC-weighted: piston crown and fire deck) give wall heat 15.2 % of fuel power and exhaust
-887 K at rated power (2100 rpm); the idle fuel is raised from the Willans line's 8.2 kW
-(3.6 kW of it friction) to the 10.4 kW the cycle needs to deliver the friction, the
-exhaust leaving at 362 K; min |X_heat| over the map 1.37 kW, at idle; X_others
-<= -1.08 kW everywhere. With the Seiliger trace, ``woschni_scale`` = 1.2 and x_cv = 0.5
-give 18.6 % and 840 K at rated power, 37 % at full load and 800 rpm, min |X_heat|
-1.70 kW at idle (X_others <= 0 bounds it there: the Willans idle fuel leaves about 2 kW
-of exergy for heat and exhaust) and X_others <= -0.145 kW. PR_max = 2.6 with k = 1.5
-gives lambda 1.57..1.78 on the full-load curve (24.6 at idle with the Willans fuel).
-Peak brake efficiency 43.4 %.
+Calibration (values in the ``engine`` config section; docs/modelling.md §6.10 tabulates the
+targets and what each profile gives): ``woschni_scale`` and the effective wall temperature
+T_w (570 K, TDC-weighted: piston crown and fire deck) set the wall heat and the exhaust at
+rated power; PR_max = 2.6 with k = 1.5 give lambda 1.57..1.78 on the full-load curve. With
+the first-law cycle the idle fuel is raised from the Willans line's 8.2 kW to the 10.4 kW
+the cycle needs to deliver the friction. Peak brake efficiency 43.4 %.
 
 Parameters (``engine`` section of the vehicle config; those of the cylinder geometry,
 the Seiliger cycle and the wall heat are in :mod:`.engine_cycle`):
@@ -115,6 +110,7 @@ Parameter | Unit | Default | Source
 ``intake_temp_full_load_k`` (T_im,fl) | K | 325 | docs/modelling.md §6 (intercooler outlet)
 ``cycle_model`` | - | first_law (absent: Seiliger, m_atv-seiliger) | docs/modelling.md §6.8, §6.11
 ``burn_duration_deg`` | deg | 40 (first_law only) | docs/modelling.md §6.11 (Wiebe, Heywood §9.2.1)
+``light_load_fuel``, ``_fade`` | -, - | absent (vecto_6_9l, 0.03..0.09: a reading) | docs/modelling.md §6.12 (VECTO)
 """
 
 from __future__ import annotations
@@ -128,6 +124,7 @@ from exms_gym.checks import finite as _finite
 from exms_gym.components import thermo
 from exms_gym.components.engine_cycle import SeiligerCycle
 from exms_gym.components.engine_first_law import FirstLawMap, first_law_map
+from exms_gym.components.published_no_load import BY_KEY, light_load_rise_w
 from exms_gym.components.thermo import AR, CO2, H2O, N2, O2, R_GAS
 from exms_gym.config import EngineConfig, ReferenceConfig
 
@@ -244,10 +241,11 @@ class DieselEngine:
         self._we_speed = np.asarray(cfg.willans_speed_rpm) * RPM_TO_RAD_S
         self._we_eff = np.asarray(cfg.willans_efficiency, dtype=np.float64)
         self.cycle = SeiligerCycle(cfg, n_crank)  # checks the slider-crank geometry
+        self.light_load = None if cfg.light_load_fuel is None else BY_KEY[cfg.light_load_fuel]
 
         # largest fuel energy per cycle on the full-load curve: the boost's full scale
         w = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 401)
-        q = self.willans_fuel_power_w(w, self.full_load_torque_nm(w)) * 4.0 * np.pi / w
+        q = self.base_fuel_power_w(w, self.full_load_torque_nm(w)) * 4.0 * np.pi / w
         self._q_cycle_max_j = float(q.max())
         # the first-law cycle's phasing over the map (docs/modelling.md §6.11), or None
         self.first_law: FirstLawMap | None = first_law_map(self) if cfg.first_law else None
@@ -284,19 +282,11 @@ class DieselEngine:
         )
 
     # ---- friction and fuel ----------------------------------------------------------
-    def cylinder_volume_m3(self, theta_rad: ArrayLike) -> FloatArray:
-        """Slider-crank volume of one cylinder at crank angle theta (0 = TDC)."""
-        return self.cycle.cylinder_volume_m3(theta_rad)
-
-    def piston_speed_m_s(self, speed_rad_s: ArrayLike) -> FloatArray:
-        """Mean piston speed S_p = 2 S n (m/s)."""
-        return self.cycle.piston_speed_m_s(speed_rad_s)
-
     def fmep_pa(self, speed_rad_s: ArrayLike) -> FloatArray:
         """FMEP = 1000 (C1 + C2 omega + C3 S_p^2), Pa (Table 1)."""
         w = np.asarray(speed_rad_s, dtype=np.float64)
         c = self.cfg
-        sp = self.piston_speed_m_s(w)
+        sp = self.cycle.piston_speed_m_s(w)  # S_p = 2 S n
         return 1000.0 * (c.fmep_c1_kpa + c.fmep_c2_kpa_s * w + c.fmep_c3_kpa_s2_per_m2 * sp**2)
 
     def friction_power_w(self, speed_rad_s: ArrayLike) -> FloatArray:
@@ -314,10 +304,23 @@ class DieselEngine:
         tau = np.asarray(torque_nm, dtype=np.float64)
         return (w * tau + self.friction_power_w(w)) / self.willans_efficiency(w)
 
-    def fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
-        """LHV m_f, W (no envelope check): the Willans line's, raised by the first-law
-        cycle's factor where that cycle cannot deliver its work (docs/modelling.md §6.11)."""
+    def base_fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
+        """The Willans line's fuel, W, lifted at light load to a published map's no-load
+        fuel under ``light_load_fuel`` (docs/modelling.md §6.12; speed held to the range)."""
         p_fuel = self.willans_fuel_power_w(speed_rad_s, torque_nm)
+        if self.light_load is None:
+            return p_fuel
+        w = np.clip(np.asarray(speed_rad_s, float), self.speed_min_rad_s, self.speed_max_rad_s)
+        published = self.light_load.scaled_fuel_power_w(w / RPM_TO_RAD_S, self.displacement_m3)
+        load = np.asarray(torque_nm, float) / np.maximum(self.full_load_torque_nm(w), 1e-9)
+        rise = light_load_rise_w(published, self.willans_fuel_power_w(w, 0.0), load,
+                                 float(self.cfg.light_load_fade))  # fmt: skip
+        return p_fuel + rise
+
+    def fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
+        """LHV m_f, W (no envelope check): the base fuel (:meth:`base_fuel_power_w`), raised
+        by the first-law cycle's factor where that cycle cannot deliver its work (§6.11)."""
+        p_fuel = self.base_fuel_power_w(speed_rad_s, torque_nm)
         if self.first_law is None:
             return p_fuel
         w, tau = np.broadcast_arrays(np.asarray(speed_rad_s, float), np.asarray(torque_nm, float))
@@ -363,6 +366,29 @@ class DieselEngine:
         nu_e = nu_i + change
         return nu_i, nu_e / nu_e.sum(axis=-1, keepdims=True), nu_e
 
+    def exhaust_temperature_k(
+        self, speed_rad_s: ArrayLike, p_fuel_w: ArrayLike, h_exh_w: ArrayLike
+    ) -> FloatArray:
+        """T_exh (K) of burning ``p_fuel_w`` at ``speed_rad_s`` with the exhaust carrying
+        ``h_exh_w`` over the intake (referred to T0): step 5's closure of the first law."""
+        args = (speed_rad_s, p_fuel_w, h_exh_w)
+        shape = np.broadcast_shapes(*(np.shape(x) for x in args))
+        w, p_fuel, h_exh = (np.broadcast_to(np.asarray(x, float), shape).ravel() for x in args)
+        _, t_im, n_air = self.air_path(w, p_fuel)
+        n_f = p_fuel / self.cfg.lhv_j_per_kg / self.fuel.molar_mass_kg_per_mol
+        lam = n_air * self.env.mole_fractions[O2] / (n_f * self.fuel.o2_per_fuel)
+        _, f_e, nu_e = self._exhaust_moles(lam)
+        t_exh = self._exhaust_temperature_k(h_exh, t_im, n_air, f_e, n_f * nu_e.sum(axis=-1))
+        return t_exh.reshape(shape)
+
+    def _exhaust_temperature_k(self, h_exh, t_im, n_air, f_e, n_exh) -> FloatArray:
+        f_i, t0 = self.env.mole_fractions, self.t0_k
+        h_in = n_air * (
+            thermo.mixture_enthalpy_molar(t_im, f_i) - thermo.mixture_enthalpy_molar(t0, f_i)
+        )
+        h_target = thermo.mixture_enthalpy_molar(t0, f_e) + (h_exh + h_in) / n_exh
+        return thermo.solve_temperature(h_target, f_e, np.full_like(h_exh, 700.0))
+
     # ---- the map --------------------------------------------------------------------
     def evaluate(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> EnginePoint:
         """Every energy and exergy quantity at (speed, torque), over any broadcast shape.
@@ -390,14 +416,13 @@ class DieselEngine:
         return EnginePoint(**out, feasible=feasible)
 
     def _evaluate_flat(self, w: FloatArray, tau: FloatArray) -> dict[str, FloatArray]:
-        c, env, fuel = self.cfg, self.env, self.fuel
-        t0 = self.t0_k
+        c, env, fuel, t0 = self.cfg, self.env, self.fuel, self.t0_k
         f_i = env.mole_fractions
 
         # 1. friction and fuel
         p_eng = w * tau
         p_fric = self.friction_power_w(w)
-        p_fuel = self.willans_fuel_power_w(w, tau)
+        p_fuel = self.base_fuel_power_w(w, tau)
         first_law = None if self.first_law is None else self.first_law.lookup(w, tau)
         if first_law is not None:
             p_fuel = p_fuel * first_law["fuel_factor"]
@@ -424,11 +449,7 @@ class DieselEngine:
 
         # 5. exhaust
         h_exh = p_fuel - p_eng - q_cyl - p_fric
-        h_in = n_air * (
-            thermo.mixture_enthalpy_molar(t_im, f_i) - thermo.mixture_enthalpy_molar(t0, f_i)
-        )
-        h_target = thermo.mixture_enthalpy_molar(t0, f_e) + (h_exh + h_in) / n_exh
-        t_exh = thermo.solve_temperature(h_target, f_e, np.full_like(w, 700.0))
+        t_exh = self._exhaust_temperature_k(h_exh, t_im, n_air, f_e, n_exh)
 
         # 6. exergy (Table 1)
         x_fuel = fuel.exergy_factor * p_fuel

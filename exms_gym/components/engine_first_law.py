@@ -32,7 +32,8 @@ then displacement at the exchange pressure) less the fresh charge is n_f LHV - W
 the engine's first-law residual when W_i is P_eng + P_fric.
 
 :class:`FirstLawMap` phases the cycle at every point of a (speed, load) grid: the start of
-the burn is solved so that W_i = P_eng + P_fric with the Willans fuel; where no start
+the burn is solved so that W_i = P_eng + P_fric with the base fuel (the Willans line's, or
+its light-load lift of §6.12, which only retards the burn further); where no start
 delivers that much (the cycle's best is less: at low speed, where the Willans line is an
 extrapolation, §6.5), the burn keeps its best start and the fuel is raised until it does.
 The engine (:mod:`.engine`) reads the wall heat's share of the fuel and T_cyl, P_cyl from
@@ -153,7 +154,7 @@ def run_cycle(engine, w, p_fuel_w, start_deg, burn_deg, *, woschni_scale=None,
     t_w = c.wall_temp_k if wall_temp_k is None else wall_temp_k
 
     theta = np.linspace(-np.pi, np.pi, n_crank + 1)
-    vol = engine.cylinder_volume_m3(theta)
+    vol = engine.cycle.cylinder_volume_m3(theta)
     area = np.pi * c.bore_m**2 / 2.0 + 4.0 * vol / c.bore_m
     v_c, v_max = float(vol.min()), float(vol[0])
     v_d1 = v_max - v_c
@@ -254,8 +255,9 @@ _WORK_RTOL = 1e-5
 class FirstLawMap:
     """The phased first-law cycle over (speed, load) and its splines.
 
-    ``fuel_factor`` (>= 1: the fuel over the Willans line's), ``wall_share`` (Q_w over
-    the fuel), ``t_cyl_k``, ``p_cyl_pa`` at the grid's nodes; :meth:`lookup` interpolates.
+    ``fuel_factor`` (>= 1: the fuel over the engine's base fuel, the Willans line's or its
+    light-load lift, ``base_fuel_power_w``), ``wall_share`` (Q_w over the fuel), ``t_cyl_k``,
+    ``p_cyl_pa`` at the grid's nodes; :meth:`lookup` interpolates.
     """
 
     #: the arrays that define a phased map (the cache's content)
@@ -296,8 +298,8 @@ class FirstLawMap:
         w = np.repeat(speed, load.size)
         tau = np.tile(load, speed.size) * engine.full_load_torque_nm(w)
         start, factor = self._phase(engine, w, tau)
-        willans = engine.willans_fuel_power_w(w, tau)
-        run = run_cycle(engine, w, willans * factor, start, self.burn_deg)
+        base = engine.base_fuel_power_w(w, tau)
+        run = run_cycle(engine, w, base * factor, start, self.burn_deg)
         target = w * tau + engine.friction_power_w(w)
         off = np.abs(run.w_ind_w / target - 1.0)
         if np.max(off) > 10 * _WORK_RTOL:
@@ -308,7 +310,7 @@ class FirstLawMap:
         shape = (speed.size, load.size)
         return {"speed_rad_s": speed, "load": load, "start_deg": start.reshape(shape),
                 "fuel_factor": factor.reshape(shape),
-                "wall_share": (run.q_wall_w / (willans * factor)).reshape(shape),
+                "wall_share": (run.q_wall_w / (base * factor)).reshape(shape),
                 "t_cyl_k": run.t_cyl_k.reshape(shape), "p_cyl_pa": run.p_cyl_pa.reshape(shape)}  # fmt: skip
 
     def save(self, path: str | Path) -> Path:
@@ -333,11 +335,11 @@ class FirstLawMap:
 
     def _phase(self, engine, w, tau) -> tuple[FloatArray, FloatArray]:
         """Per point: the start of the burn and the fuel factor that deliver P_eng + P_fric
-        (the retarded root with the Willans fuel; else its best start, more fuel)."""
+        (the retarded root with the base fuel; else its best start, more fuel)."""
         target = w * tau + engine.friction_power_w(w)
-        willans = engine.willans_fuel_power_w(w, tau)
+        base = engine.base_fuel_power_w(w, tau)
         n, k = w.size, STARTS_DEG.size
-        scan = run_cycle(engine, np.repeat(w, k), np.repeat(willans, k), np.tile(STARTS_DEG, n),
+        scan = run_cycle(engine, np.repeat(w, k), np.repeat(base, k), np.tile(STARTS_DEG, n),
                          self.burn_deg).w_ind_w.reshape(n, k) / target[:, None]  # fmt: skip
         top = np.argmax(scan, axis=1)
         reach = scan[np.arange(n), top] >= 1.0
@@ -359,7 +361,7 @@ class FirstLawMap:
         f_old, r_old = np.ones(n), scan[np.arange(n), top]
         factor = np.where(reach, 1.0, 1.0 / np.maximum(r_old, 1e-3))
         for _ in range(12):
-            ratio = run_cycle(engine, w, willans * factor, start, self.burn_deg).w_ind_w / target
+            ratio = run_cycle(engine, w, base * factor, start, self.burn_deg).w_ind_w / target
             err = ratio - 1.0
             if np.max(np.abs(err)) < _WORK_RTOL:
                 break
@@ -389,7 +391,8 @@ _MEMORY: dict[str, FirstLawMap] = {}
 #: the code a phased map depends on, files of this folder: the cycle, the engine's air path
 #: and gas, the trace's Woschni constants (a change to any of them is another map); the
 #: genset maps' model version (:func:`exms_gym.maps.model_version`) counts them too
-CYCLE_SOURCES = ("thermo.py", "engine.py", "engine_cycle.py", "engine_first_law.py")
+CYCLE_SOURCES = ("thermo.py", "engine.py", "engine_cycle.py", "engine_first_law.py",
+                 "published_no_load.py")  # fmt: skip
 
 
 @cache
