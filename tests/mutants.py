@@ -271,6 +271,7 @@ T_MAPS = "tests/test_maps.py"
 T_THERMO = "tests/test_thermo.py"
 T_READINGS = "tests/test_readings.py"
 T_LIGHT_LOAD = "tests/test_light_load_fuel.py"
+PUBLISHED = "exms_gym.components.published_no_load"
 T_DP = ("tests/test_dp_solver.py", "tests/test_dp_enumeration.py")
 KERNELS = "exms_gym.kernels"
 T_KERNELS = ("tests/test_kernels.py", "tests/test_powertrain.py")
@@ -333,7 +334,7 @@ FAULTS: tuple[Fault, ...] = (
     Fault("first-law-fuel-factor-x1.1", f"{ENGINE}_first_law:FirstLawMap.lookup",
           scale_result(1.1, "fuel_factor"), (T_ENGINE_FL,),
           "the phased cycle's fuel: the work it delivers is the Willans line's"),
-    Fault("light-load-fade-ignored", f"{ENGINE}:light_load_rise_w",
+    Fault("light-load-fade-ignored", f"{PUBLISHED}:light_load_rise_w",
           rewrite_arguments(_rise_at_no_load), (T_LIGHT_LOAD,),
           "the light-load lift fades to nothing at light_load_fade"),
     Fault("light-load-fuel-x1.1", f"{ENGINE}:BY_KEY", _published_fuel_x1_1, (T_LIGHT_LOAD,),

@@ -82,6 +82,10 @@ TEXT_FILES = {
     "overlay_reading.yaml": "base: m_atv\ngenerator.friction_law: {value: linear, source: s}\n",
     "overlay_section.yaml": "base: m_atv-paper\nengine: {value: 1, source: s}\n",
     "overlay_first_law.yaml": "base: m_atv-seiliger\nengine.cycle_model: {value: first_law, source: s}\n",
+    "overlay_light_load.yaml": (
+        "base: m_atv\nengine.light_load_fuel: {value: vecto_12_7l, source: s}\n"
+        "engine.light_load_fade: {value: 0.06, source: s}\n"
+    ),
     # grid files
     "dsoc_zero.yaml": "d_soc: 0\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
     "dsoc_nan.yaml": "d_soc: .nan\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
@@ -160,6 +164,8 @@ CLI_CASES = [
      ["overlay_reading.yaml", "generator.friction_law", "--vehicle"]),
     ("solve-vehicle-first-law", SOLVE + " --vehicle {overlay_first_law_yaml}",
      ["overlay_first_law.yaml", "cycle_model first_law needs burn_duration_deg", "--vehicle"]),
+    ("solve-vehicle-light-load", SOLVE + " --vehicle {overlay_light_load_yaml}",
+     ["overlay_light_load.yaml", "vecto_12_7l is published at 600-1857.3 rpm", "--vehicle"]),
     ("solve-vehicle-problem", "dp solve --problem {afile} --vehicle m_atv-paper " + DP,
      ["--vehicle", "--problem"]),
     ("solve-problem-csv", "dp solve --problem {problem_csv} " + DP, ["'.csv'", "--problem"]),

@@ -88,6 +88,16 @@ def test_the_first_law_cycle_burns_the_published_idle_fuel_as_the_no_load_module
         assert float(p.t_exh_k) == pytest.approx(alone.t_exh_k, abs=1.5)
 
 
+@pytest.mark.parametrize("profile", ["m_atv", "m_atv-seiliger"])
+def test_a_fade_so_short_that_the_fuel_would_fall_with_torque_is_refused(profile):
+    # at 800 rpm the lift is 4.4 kW and the line rises by 189 kW per unit of load
+    with pytest.raises(
+        ValueError, match=r"light_load_fade 0.04: .* 800 rpm; the least fade is 0.0465"
+    ):
+        _engine(profile, **{"engine.light_load_fade": 0.04})
+    _engine("m_atv-seiliger", **{"engine.light_load_fade": 0.0466})
+
+
 def test_the_rise_is_the_excess_over_the_line_and_fades_to_nothing():
     rise = pub.light_load_rise_w([10.0, 10.0, 10.0, 5.0], [8.0, 8.0, 8.0, 8.0],
                                  [0.0, 0.03, 0.06, 0.0], 0.06)  # fmt: skip

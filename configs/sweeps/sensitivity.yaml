@@ -74,5 +74,5 @@ parameters:
     unit: "τ/τ_fl"
     set: engine.light_load_fade
     with: {engine.light_load_fuel: vecto_6_9l}
-    values: [0.03, 0.06, 0.09]
-    source: "VECTO's generic 175kW 6.8l engine (European Commission, TU Graz; EUPL 1.2): its no-load fuel, scaled to 10 L at equal MEP, lies 10-22 % above the model's at every speed (12-54 % above its Willans line's), and its rows at 0 and 96 N m set the lift's fade at 3-9 % of full-load torque; docs/modelling.md §6.11, §6.12, §12.1"
+    values: [0.05, 0.07, 0.09]
+    source: "VECTO's generic 175kW 6.8l engine (European Commission, TU Graz; EUPL 1.2): its no-load fuel, scaled to 10 L at equal MEP, lies 10-22 % above the model's at every speed (12-54 % above its Willans line's), its rows at 0 and 96 N m set the lift's fade at 3-9 % of full-load torque, of which the quadratic fade admits 4.65 % and more (below, the fuel would fall with torque at 800 rpm); docs/modelling.md §6.11, §6.12, §12.1"

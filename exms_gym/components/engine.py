@@ -110,7 +110,7 @@ Parameter | Unit | Default | Source
 ``intake_temp_full_load_k`` (T_im,fl) | K | 325 | docs/modelling.md §6 (intercooler outlet)
 ``cycle_model`` | - | first_law (absent: Seiliger, m_atv-seiliger) | docs/modelling.md §6.8, §6.11
 ``burn_duration_deg`` | deg | 40 (first_law only) | docs/modelling.md §6.11 (Wiebe, Heywood §9.2.1)
-``light_load_fuel``, ``_fade`` | -, - | absent (vecto_6_9l, 0.03..0.09: a reading) | docs/modelling.md §6.12 (VECTO)
+``light_load_fuel``, ``_fade`` | -, - | absent (vecto_6_9l, 0.05..0.09: a reading) | docs/modelling.md §6.12 (VECTO)
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ from exms_gym.checks import finite as _finite
 from exms_gym.components import thermo
 from exms_gym.components.engine_cycle import SeiligerCycle
 from exms_gym.components.engine_first_law import FirstLawMap, first_law_map
-from exms_gym.components.published_no_load import BY_KEY, light_load_rise_w
+from exms_gym.components.published_no_load import BY_KEY, LightLoadLift
 from exms_gym.components.thermo import AR, CO2, H2O, N2, O2, R_GAS
 from exms_gym.config import EngineConfig, ReferenceConfig
 
@@ -241,7 +241,10 @@ class DieselEngine:
         self._we_speed = np.asarray(cfg.willans_speed_rpm) * RPM_TO_RAD_S
         self._we_eff = np.asarray(cfg.willans_efficiency, dtype=np.float64)
         self.cycle = SeiligerCycle(cfg, n_crank)  # checks the slider-crank geometry
-        self.light_load = None if cfg.light_load_fuel is None else BY_KEY[cfg.light_load_fuel]
+        self.light_load: LightLoadLift | None = None  # the Willans line's lift (§6.12)
+        if cfg.light_load_fuel is not None:
+            self.light_load = LightLoadLift(self, BY_KEY[cfg.light_load_fuel],
+                                            float(cfg.light_load_fade))  # fmt: skip
 
         # largest fuel energy per cycle on the full-load curve: the boost's full scale
         w = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 401)
@@ -310,12 +313,7 @@ class DieselEngine:
         p_fuel = self.willans_fuel_power_w(speed_rad_s, torque_nm)
         if self.light_load is None:
             return p_fuel
-        w = np.clip(np.asarray(speed_rad_s, float), self.speed_min_rad_s, self.speed_max_rad_s)
-        published = self.light_load.scaled_fuel_power_w(w / RPM_TO_RAD_S, self.displacement_m3)
-        load = np.asarray(torque_nm, float) / np.maximum(self.full_load_torque_nm(w), 1e-9)
-        rise = light_load_rise_w(published, self.willans_fuel_power_w(w, 0.0), load,
-                                 float(self.cfg.light_load_fade))  # fmt: skip
-        return p_fuel + rise
+        return p_fuel + self.light_load.rise_w(speed_rad_s, torque_nm)
 
     def fuel_power_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
         """LHV m_f, W (no envelope check): the base fuel (:meth:`base_fuel_power_w`), raised

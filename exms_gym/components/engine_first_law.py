@@ -245,7 +245,8 @@ def run_cycle(engine, w, p_fuel_w, start_deg, burn_deg, *, woschni_scale=None,
     )  # fmt: skip
 
 
-#: the phasing grid: speeds every 50 rpm, 17 loads (tau / tau_full-load), burn starts
+#: the phasing grid: speeds every 50 rpm, 17 loads (tau / tau_full-load; with the light-load
+#: lift, four cells below its fade instead of the uniform ones there), burn starts
 N_LOADS = 17
 SPEED_STEP_RPM = 50.0
 STARTS_DEG = np.arange(-30.0, 47.5, 2.5)
@@ -291,7 +292,14 @@ class FirstLawMap:
         c = engine.cfg
         n_speed = int(round((c.speed_max_rpm - c.speed_min_rpm) / SPEED_STEP_RPM)) + 1
         speed = np.linspace(engine.speed_min_rad_s, engine.speed_max_rad_s, n_speed)
-        return speed, np.linspace(0.0, 1.0, N_LOADS)
+        load = np.linspace(0.0, 1.0, N_LOADS)
+        if c.light_load_fade is not None:
+            # the light-load lift's fade (§6.12) resolved by four cells of its own, the
+            # uniform nodes above it (those within a quarter step of it left out)
+            fade = float(c.light_load_fade)
+            above = load[load > fade + 0.25 / (N_LOADS - 1)]
+            load = np.concatenate([fade * np.linspace(0.0, 1.0, 5), above])
+        return speed, load
 
     def _phased(self, engine) -> dict[str, FloatArray]:
         speed, load = self.grid(engine)

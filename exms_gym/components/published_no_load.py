@@ -22,7 +22,9 @@ load tau/tau_fl:
 
     P_fuel,base = P_Willans + max(P_pub(omega) - P_Willans(omega, 0), 0) (1 - load/fade)^2
 
-for load < fade, P_Willans beyond it. The quadratic fade meets the line with its slope.
+for load < fade, P_Willans beyond it. The quadratic fade meets the line with its slope. A
+fade so short that the lift falls faster than the line rises (2 excess/fade above the line's
+slope omega tau_fl/e) would make the fuel fall with torque near no load; it is refused.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ __all__ = [
     "VECTO_12_7L",
     "VECTO_6_9L",
     "VECTO_DIESEL_NCV_J_PER_KG",
+    "LightLoadLift",
     "PublishedNoLoad",
     "light_load_rise_w",
 ]
@@ -130,3 +133,41 @@ def light_load_rise_w(
     excess = np.maximum(np.asarray(published_w, float) - np.asarray(willans_no_load_w, float), 0.0)
     left = np.clip(1.0 - np.asarray(load, dtype=np.float64) / fade, 0.0, 1.0)
     return excess * left**2
+
+
+class LightLoadLift:
+    """The light-load reading of an engine: its lift of the Willans line (:func:`light_load_rise_w`)
+    towards the published map's no-load fuel, scaled to the engine's displacement.
+
+    Raises:
+        ValueError: a fade so short that the fuel would fall with torque near no load
+            (the message names ``engine.light_load_fade`` and the least fade).
+    """
+
+    def __init__(self, engine, published: PublishedNoLoad, fade: float):
+        self.engine, self.published, self.fade = engine, published, float(fade)
+        w = np.linspace(engine.speed_min_rad_s, engine.speed_max_rad_s, 261)
+        excess = self.published_w(w) - engine.willans_fuel_power_w(w, 0.0)
+        slope = w * engine.full_load_torque_nm(w) / engine.willans_efficiency(w)  # per load
+        least = 2.0 * np.maximum(excess, 0.0) / slope
+        if self.fade < least.max():
+            rpm = float(w[np.argmax(least)]) * 30.0 / np.pi
+            raise ValueError(
+                f"engine.light_load_fade {self.fade:g}: the lift would fade faster than the "
+                f"Willans line rises, so the fuel would fall with torque near no load at "
+                f"{rpm:.0f} rpm; the least fade is {least.max():.4f}"
+            )
+
+    def published_w(self, speed_rad_s: ArrayLike) -> FloatArray:
+        """The published no-load fuel at the engine's displacement, W (speed in rad/s)."""
+        e = self.engine
+        w = np.clip(np.asarray(speed_rad_s, float), e.speed_min_rad_s, e.speed_max_rad_s)
+        return self.published.scaled_fuel_power_w(w * 30.0 / np.pi, e.displacement_m3)
+
+    def rise_w(self, speed_rad_s: ArrayLike, torque_nm: ArrayLike) -> FloatArray:
+        """The lift at (speed, torque), W (speed held to the engine's range)."""
+        e = self.engine
+        w = np.clip(np.asarray(speed_rad_s, float), e.speed_min_rad_s, e.speed_max_rad_s)
+        load = np.asarray(torque_nm, float) / np.maximum(e.full_load_torque_nm(w), 1e-9)
+        return light_load_rise_w(self.published_w(w), e.willans_fuel_power_w(w, 0.0), load,
+                                 self.fade)  # fmt: skip
