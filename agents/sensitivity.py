@@ -220,6 +220,7 @@ def sensitivity(
     calls: list[dict[str, Any]] = mark.setdefault("calls", [])
     variants = expand_study(spec, vehicle)
     todo = _missing(spec, variants, out / "runs")
+    (out / _MARK).write_text(json.dumps(mark) + "\n")  # so that an interrupted call resumes
     t0 = time.perf_counter()
     frame = run_study(spec, out, base=vehicle, in_process=in_process, num_cpus=num_cpus,
                       progress=progress, log=log)  # fmt: skip

@@ -33,6 +33,7 @@ to the spec. Every key is checked when the spec is read, and a refusal names it
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -225,12 +226,29 @@ def _check(spec: SweepSpec, file: str, base: Path) -> SweepSpec:
     for key, values in spec.overrides.items():
         if not values:
             raise fail(f"vehicle.{key}", "give at least one value")
-        for i, v in enumerate(values):
-            for cfg in cfgs:
-                try:
-                    with_overrides(cfg, {key: v})
-                except ValueError as err:
-                    raise fail(f"vehicle.{key}[{i}]", str(err).replace("\n", " ")) from None
+    # every combination the sweep runs (keys that go together, such as the light-load
+    # reading's, are valid only together); a refusal names the value that makes a valid
+    # combination invalid, else the combination
+    keys = list(spec.overrides)
+    for cfg in cfgs:
+        valid: list[tuple[Any, ...]] = []
+        for combo in itertools.product(*(spec.overrides[k] for k in keys)):
+            try:
+                with_overrides(cfg, dict(zip(keys, combo, strict=True)))
+            except ValueError as err:
+                where = (
+                    "vehicle ("
+                    + ", ".join(f"{k}: {v!r}" for k, v in zip(keys, combo, strict=True))
+                    + ")"
+                )
+                for ok in valid if len(keys) > 1 else [(object(),)]:
+                    off = [i for i, (a, b) in enumerate(zip(ok, combo, strict=True)) if a != b]
+                    if len(off) == 1:
+                        k = keys[off[0]]
+                        where = f"vehicle.{k}[{spec.overrides[k].index(combo[off[0]])}]"
+                        break
+                raise fail(where, str(err).replace("\n", " ")) from None
+            valid.append(combo)
     if spec.kind == "dp" and spec.policies:
         raise fail("policies", "a dp sweep takes no policies (kind: evaluate does)")
     if spec.kind == "evaluate" and spec.trajectories:
@@ -353,7 +371,6 @@ def expand(spec: SweepSpec) -> list[Run]:
     """Every combination of the spec's axes, in a fixed order, each with its content key:
     the digest of its inputs, the cycle file's content, the grid's values and the vehicle
     config after the overrides (so an edited cycle, grid or vehicle file runs again)."""
-    import itertools
 
     from dp_benchmark.grid import load_grid
     from exms_gym.profiles import load_vehicle

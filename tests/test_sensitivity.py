@@ -122,7 +122,7 @@ def test_a_bad_scale_is_refused(p, where):
 
 
 LIGHT_LOAD = {"label": "light-load fuel", "unit": "τ/τ_fl", "set": "engine.light_load_fade",
-              "with": {"engine.light_load_fuel": "vecto_6_9l"}, "values": [0.03, 0.09],
+              "with": {"engine.light_load_fuel": "vecto_6_9l"}, "values": [0.05, 0.09],
               "source": "docs/modelling.md §6.12"}  # fmt: skip
 
 
@@ -131,7 +131,7 @@ def test_a_parameter_may_set_a_reading_the_base_leaves_out():
     base, *variants = expand_study(study, "m_atv-seiliger")
     assert base.cfg.engine.light_load_fuel is None
     assert [(v.cfg.engine.light_load_fuel, v.cfg.engine.light_load_fade) for v in variants] == [
-        ("vecto_6_9l", 0.03), ("vecto_6_9l", 0.09)]  # fmt: skip
+        ("vecto_6_9l", 0.05), ("vecto_6_9l", 0.09)]  # fmt: skip
     # but not scale it, nor set it to what the reading refuses, nor set half of it
     for bad, where in (({"set": None, "scale": ["engine.light_load_fade"]}, "scale"),
                        ({"values": [1.5]}, "values[0]"), ({"with": {}}, "values[0]")):  # fmt: skip
@@ -267,6 +267,32 @@ def test_a_rerun_skips_what_is_done_and_runs_a_deleted_run_again(tiny):
     run_study(study, out, in_process=True, progress=False, log=third.append)
     assert sum("skipped" not in line for line in third) == 2  # its variant, then the count
     assert len(file.read_text().splitlines()) == len(lines)
+
+
+def test_a_first_call_interrupted_before_its_end_is_resumed_not_refused(tiny, monkeypatch):
+    import agents.sensitivity as sens
+    from agents.inputs import InputError
+
+    study_file = tiny[1].parent / "study.yaml"
+    out = tiny[1].parent / "interrupted"
+    calls = []
+
+    def interrupted(*args, **kwargs):  # some runs written, then stopped
+        calls.append(args[1])
+        (args[1] / "runs").mkdir(exist_ok=True)
+        (args[1] / "runs" / "results.csv").write_text("run_key,status\n")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sens, "run_study", interrupted)
+    for _ in range(2):  # the second call gets past the folder check to the runs
+        with pytest.raises(KeyboardInterrupt):
+            sens.sensitivity(out, study_file, in_process=True, progress=False)
+    assert calls == [out, out] and (out / "study.json").is_file()
+    foreign = tiny[1].parent / "foreign"  # a folder of something else is still refused
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("not a study")
+    with pytest.raises(InputError, match="holds no earlier sensitivity study"):
+        sens.sensitivity(foreign, study_file)
 
 
 def test_the_cli_refuses_a_bad_study_with_one_line(tmp_path):

@@ -139,6 +139,25 @@ def test_the_content_key_follows_the_inputs_and_the_cycle_file(tmp_path):
         ({"grid": ["nope"]}, "grid[0]"),
         ({"vehicle": {"generator.nope": [1]}}, "vehicle.generator.nope[0]"),
         ({"vehicle": {"battery.soc_min": [0.9]}}, "vehicle.battery.soc_min[0]"),
+        # keys that go together are checked together; a value refused alone is named
+        (
+            {"vehicle": {"engine.light_load_fuel": ["vecto_6_9l"]}},
+            "vehicle.engine.light_load_fuel[0]: overrides: invalid vehicle configuration: "
+            "engine: light_load_fuel and light_load_fade go together",
+        ),
+        (
+            {"vehicle": {"engine.light_load_fuel": ["vecto_6_9l"], "vehicle.mass_kg": [14000]}},
+            "vehicle (engine.light_load_fuel: 'vecto_6_9l', vehicle.mass_kg: 14000): overrides",
+        ),
+        (
+            {
+                "vehicle": {
+                    "engine.light_load_fuel": ["vecto_6_9l"],
+                    "engine.light_load_fade": [0.06, 2.0],
+                }
+            },
+            "vehicle.engine.light_load_fade[1]",
+        ),
         ({"policies": ["ecms"]}, "policies: a dp sweep takes no policies"),
         ({"kind": "evaluate"}, "policies: an evaluate sweep needs"),
         ({"resources": {"num_cpus": 0}}, "resources.num_cpus"),
@@ -148,6 +167,12 @@ def test_the_spec_refuses_bad_values_naming_the_key(change, fragment):
     with pytest.raises(SweepError) as info:
         parse_spec({"kind": "dp", "missions": ["munson"], **change}, "s.yaml")
     assert fragment in str(info.value) and "s.yaml" in str(info.value)
+
+
+def test_keys_that_go_together_sweep_together():
+    runs = expand(parse_spec({"kind": "dp", "missions": ["munson"], "vehicle": {
+        "engine.light_load_fuel": ["vecto_6_9l"], "engine.light_load_fade": [0.06, 0.09]}}))  # fmt: skip
+    assert sorted(r.payload["cfg"].engine.light_load_fade for r in runs) == [0.06, 0.09]
 
 
 def test_the_readme_sweep_spec_is_valid():
