@@ -242,9 +242,8 @@ class DieselEngine:
         self._we_eff = np.asarray(cfg.willans_efficiency, dtype=np.float64)
         self.cycle = SeiligerCycle(cfg, n_crank)  # checks the slider-crank geometry
         self.light_load: LightLoadLift | None = None  # the Willans line's lift (§6.12)
-        if cfg.light_load_fuel is not None:
-            self.light_load = LightLoadLift(self, BY_KEY[cfg.light_load_fuel],
-                                            float(cfg.light_load_fade))  # fmt: skip
+        if cfg.light_load_fuel is not None and cfg.light_load_fade is not None:  # both or none
+            self.light_load = LightLoadLift(self, BY_KEY[cfg.light_load_fuel], cfg.light_load_fade)
 
         # largest fuel energy per cycle on the full-load curve: the boost's full scale
         w = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 401)
