@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from exms_gym.components import engine_no_load as nl
+from exms_gym.components import published_no_load as pub
 from exms_gym.components.engine import RPM_TO_RAD_S, DieselEngine
 from exms_gym.profiles import load_vehicle
 
@@ -25,7 +26,7 @@ def engine(cfg) -> DieselEngine:
 def published_idle(engine) -> dict[str, nl.NoLoadExhaust]:
     return {ref.name: nl.exhaust_with_fuel(engine, IDLE_W,
                                            ref.scaled_fuel_power_w(IDLE_RPM, engine.displacement_m3))
-            for ref in nl.PUBLISHED}  # fmt: skip
+            for ref in pub.PUBLISHED}  # fmt: skip
 
 
 @pytest.mark.parametrize("profile", ["m_atv", "m_atv-seiliger"])
@@ -48,7 +49,7 @@ def test_the_exhaust_temperature_is_the_engines_own_closure_of_its_first_law(pro
     assert np.all(hot > p.t_exh_k)
 
 
-@pytest.mark.parametrize("ref", nl.PUBLISHED, ids=lambda r: r.name)
+@pytest.mark.parametrize("ref", pub.PUBLISHED, ids=lambda r: r.name)
 def test_a_published_maps_no_load_fuel_rises_with_speed(ref):
     """Friction and pumping rise with speed, and so does the fuel that drives them; per
     cycle (as an MEP) it stays within what heavy-duty diesels burn at no load."""
@@ -62,7 +63,7 @@ def test_a_published_maps_no_load_fuel_rises_with_speed(ref):
 
 
 def test_the_published_fuel_is_read_between_its_speeds_only():
-    ref = nl.VECTO_6_9L
+    ref = pub.VECTO_6_9L
     assert ref.fuel_power_w(808.5) == pytest.approx(737.35 / 3.6e6 * 42.7e6)
     assert ref.scaled_fuel_power_w(808.5, 2 * ref.displacement_m3) == pytest.approx(
         2 * ref.fuel_power_w(808.5)
@@ -75,8 +76,8 @@ def test_the_engines_no_load_fuel_lies_below_both_published_maps(engine):
     """Documented (§6.11): per unit of displacement the model's no-load fuel is 82-91 % of
     the 6.9 L map's and 59-64 % of the 12.7 L map's, at every published speed it runs."""
     table = nl.comparison(engine)
-    small = table[table["map"] == nl.VECTO_6_9L.name]["model_over_published"]
-    large = table[table["map"] == nl.VECTO_12_7L.name]["model_over_published"]
+    small = table[table["map"] == pub.VECTO_6_9L.name]["model_over_published"]
+    large = table[table["map"] == pub.VECTO_12_7L.name]["model_over_published"]
     assert len(small) == 7 and len(large) == 8
     assert 0.81 < small.min() and small.max() < 0.92
     assert 0.57 < large.min() and large.max() < 0.66
@@ -96,7 +97,7 @@ def test_the_published_idle_fuel_leaves_the_idle_exhaust_hotter_than_the_models(
     """Documented (§6.11): scaled to 10.0 L, the maps' no-load fuel at 800 rpm is 12.6 and
     17.1 kW (the model: 10.4 kW); phased to deliver the model's friction, the first-law
     cycle leaves the exhaust at 397 K and 451 K, against the model's 362 K."""
-    small, large = published_idle[nl.VECTO_6_9L.name], published_idle[nl.VECTO_12_7L.name]
+    small, large = published_idle[pub.VECTO_6_9L.name], published_idle[pub.VECTO_12_7L.name]
     assert small.p_fuel_w == pytest.approx(12.6e3, abs=50.0)
     assert large.p_fuel_w == pytest.approx(17.1e3, abs=50.0)
     assert small.t_exh_k == pytest.approx(397.0, abs=1.5)

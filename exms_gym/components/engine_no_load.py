@@ -18,21 +18,10 @@ from numpy.typing import NDArray
 
 from exms_gym.components import engine_first_law as flc
 from exms_gym.components.engine import RPM_TO_RAD_S
-from exms_gym.components.published_no_load import (
-    PUBLISHED,
-    VECTO_6_9L,
-    VECTO_12_7L,
-    VECTO_DIESEL_NCV_J_PER_KG,
-    PublishedNoLoad,
-)
+from exms_gym.components.published_no_load import PUBLISHED
 
 __all__ = [
-    "PUBLISHED",
-    "VECTO_12_7L",
-    "VECTO_6_9L",
-    "VECTO_DIESEL_NCV_J_PER_KG",
     "NoLoadExhaust",
-    "PublishedNoLoad",
     "comparison",
     "exhaust_with_fuel",
     "fuel_mep_pa",
