@@ -166,6 +166,26 @@ def validation_lines(file: str, err: ValidationError, what: str) -> str:
     return f"invalid {what}:\n  " + "\n  ".join(dict.fromkeys(lines))
 
 
+def _refused_at(
+    overrides: dict[str, list[Any]], combo: tuple[Any, ...], valid: list[tuple[Any, ...]]
+) -> str:
+    """Where a refused combination of override values is named: the one value that breaks
+    it (a lone key's value, or the value that differs from a valid combination's), else
+    the whole combination."""
+    keys = list(overrides)
+
+    def value(i: int) -> str:
+        return f"vehicle.{keys[i]}[{overrides[keys[i]].index(combo[i])}]"
+
+    if len(keys) == 1:
+        return value(0)
+    for ok in valid:
+        off = [i for i, (a, b) in enumerate(zip(ok, combo, strict=True)) if a != b]
+        if len(off) == 1:
+            return value(off[0])
+    return "vehicle (" + ", ".join(f"{k}: {v!r}" for k, v in zip(keys, combo, strict=True)) + ")"
+
+
 def _check(spec: SweepSpec, file: str, base: Path) -> SweepSpec:
     """The checks that need the project: names, files, grids, overrides, policies."""
     from agents.evaluate import BUILTIN_POLICIES
@@ -227,8 +247,7 @@ def _check(spec: SweepSpec, file: str, base: Path) -> SweepSpec:
         if not values:
             raise fail(f"vehicle.{key}", "give at least one value")
     # every combination the sweep runs (keys that go together, such as the light-load
-    # reading's, are valid only together); a refusal names the value that makes a valid
-    # combination invalid, else the combination
+    # reading's, are valid only together)
     keys = list(spec.overrides)
     for cfg in cfgs:
         valid: list[tuple[Any, ...]] = []
@@ -236,17 +255,7 @@ def _check(spec: SweepSpec, file: str, base: Path) -> SweepSpec:
             try:
                 with_overrides(cfg, dict(zip(keys, combo, strict=True)))
             except ValueError as err:
-                where = (
-                    "vehicle ("
-                    + ", ".join(f"{k}: {v!r}" for k, v in zip(keys, combo, strict=True))
-                    + ")"
-                )
-                for ok in valid if len(keys) > 1 else [(object(),)]:
-                    off = [i for i, (a, b) in enumerate(zip(ok, combo, strict=True)) if a != b]
-                    if len(off) == 1:
-                        k = keys[off[0]]
-                        where = f"vehicle.{k}[{spec.overrides[k].index(combo[off[0]])}]"
-                        break
+                where = _refused_at(spec.overrides, combo, valid)
                 raise fail(where, str(err).replace("\n", " ")) from None
             valid.append(combo)
     if spec.kind == "dp" and spec.policies:
