@@ -120,3 +120,15 @@ def test_the_rise_is_the_excess_over_the_line_and_fades_to_nothing():
 def test_a_reading_the_data_cannot_carry_is_refused_by_key(cfg, overrides, message):
     with pytest.raises(ConfigError, match=message):
         with_overrides(cfg, overrides, file="test")
+
+
+def test_the_config_offers_exactly_the_published_maps():
+    """The key's choices are the maps the engine can read: a map added to one and not the
+    other would be refused by the config or fail in the engine."""
+    import typing
+
+    from exms_gym.config import EngineConfig
+
+    choices = typing.get_args(EngineConfig.model_fields["light_load_fuel"].annotation)
+    offered = {c for arg in choices for c in typing.get_args(arg)}
+    assert offered == set(pub.BY_KEY)
