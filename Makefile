@@ -18,8 +18,12 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# the test files are spread over TEST_JOBS processes (pytest-xdist), a file's tests kept
+# together so that its module fixtures are built once
+TEST_JOBS ?= 2
+
 test: $(STAMP)
-	$(BIN)/python -m pytest --durations=15
+	$(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadfile --durations=15
 
 # fault injection: every curated fault (tests/mutants.py) must make a test fail
 mutants: $(STAMP)

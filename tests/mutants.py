@@ -7,7 +7,12 @@ fault a fresh pytest process runs those files with the fault applied before coll
 (this module is also the pytest plugin that applies it, chosen by ``EXMS_MUTANT``), in a
 cache directory of its own, so that no genset map built by the unbroken model is reused.
 A fault survives when every test still passes; the run fails if one does, or if the
-unbroken model does not pass the same files first. Usage::
+unbroken model does not pass the same files first. A fault's run stops at its first failing
+test. The unbroken run's disk caches that a fault cannot reach are copied into its own
+first: the genset maps when the patched module is none of the files the maps' model
+version hashes, the engine's phased cycle when it is none of the cycle's (each cache is
+keyed by the digest of those files, so the copy is what the fault would build again).
+Usage::
 
     python -m tests.mutants                 # every fault, two at a time
     python -m tests.mutants --list          # the faults and their test files
@@ -26,6 +31,7 @@ import functools
 import importlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -452,7 +458,7 @@ class Outcome:
 
 
 def run_pytest(files: tuple[str, ...], name: str | None, workdir: Path,
-               interpreted: bool = False) -> tuple[int, list, str]:  # fmt: skip
+               interpreted: bool = False, options: tuple[str, ...] = ()) -> tuple[int, list, str]:  # fmt: skip
     env = dict(os.environ)
     env.pop(ENV_FAULT, None)
     if name:
@@ -463,18 +469,45 @@ def run_pytest(files: tuple[str, ...], name: str | None, workdir: Path,
     report = workdir / "report.json"
     env[ENV_REPORT] = str(report)
     cmd = [sys.executable, "-m", "pytest", "-q", "--no-header", "-p", "no:cacheprovider",
-           "-p", "tests.mutants", *files]  # fmt: skip
+           "-p", "tests.mutants", *options, *files]  # fmt: skip
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
     failed = json.loads(report.read_text())["failed"] if report.is_file() else []
     return proc.returncode, failed, (proc.stdout + proc.stderr)[-3000:]
 
 
-def run_fault(f: Fault, base: Path) -> Outcome:
+def unreachable_caches(f: Fault) -> tuple[str, ...]:
+    """The cache files (glob patterns) whose content ``f`` cannot change: the genset maps
+    when the patched module is none of the files their model version hashes, the phased
+    cycle when it is none of the cycle's. Each cache is keyed by the digest of its files,
+    so the unbroken run's entry is the one the fault would build again."""
+    from exms_gym import maps
+    from exms_gym.components import engine_first_law
+
+    root = Path(maps.__file__).resolve().parent
+    module = importlib.import_module(f.target.partition(":")[0])
+    patched = Path(str(module.__file__)).resolve()
+    keyed = {
+        "genset_maps_*.npz": [root / rel for rel in maps._MODEL_SOURCES],
+        "first_law_*.npz": [root / "components" / n for n in engine_first_law.CYCLE_SOURCES],
+    }
+    return tuple(pattern for pattern, files in keyed.items() if patched not in files)
+
+
+def run_fault(f: Fault, base: Path, unbroken_cache: Path) -> Outcome:
     start = time.perf_counter()
     workdir = Path(tempfile.mkdtemp(prefix=f"{f.name}-", dir=base))
-    rc, failed, tail = run_pytest(f.tests, f.name, workdir, f.interpreted)
+    (workdir / "cache").mkdir()
+    for pattern in unreachable_caches(f):
+        for file in unbroken_cache.glob(pattern):
+            shutil.copy2(file, workdir / "cache" / file.name)
+    rc, failed, tail = run_pytest(f.tests, f.name, workdir, f.interpreted, ("--maxfail=1",))
     status = "caught" if rc == 1 and failed else ("SURVIVED" if rc == 0 else "error")
     return Outcome(f, status, failed, time.perf_counter() - start, tail)
+
+
+def _spread(jobs: int) -> tuple[str, ...]:
+    """pytest-xdist's options that run the unbroken model's files on ``jobs`` processes."""
+    return ("-n", str(jobs), "--dist", "loadfile") if jobs > 1 else ()
 
 
 def _by_test(node_ids: list[str]) -> list[tuple[str, int]]:
@@ -501,14 +534,15 @@ def main(argv: list[str] | None = None) -> int:
     files = tuple(sorted({t for f in chosen for t in f.tests}))
     with tempfile.TemporaryDirectory(prefix="exms-mutants-") as tmp:
         base = Path(tmp)
-        rc, failed, tail = run_pytest(files, None, Path(tempfile.mkdtemp(dir=base)))
+        unbroken = Path(tempfile.mkdtemp(prefix="unbroken-", dir=base))
+        rc, failed, tail = run_pytest(files, None, unbroken, options=_spread(args.jobs))
         if rc != 0:
             print(tail)
             print(f"the unbroken model fails {len(failed)} test(s) of {files}: fix that first")
             return 2
         print(f"baseline: {len(files)} test files pass ({time.perf_counter() - start:.0f} s)")
         with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
-            outcomes = list(pool.map(lambda f: run_fault(f, base), chosen))
+            outcomes = list(pool.map(lambda f: run_fault(f, base, unbroken / "cache"), chosen))
     for o in outcomes:
         print(f"{o.fault.name}: {o.status}, {o.seconds:.0f} s ({o.fault.target})")
         for test, count in _by_test(o.failed):
