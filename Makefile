@@ -27,7 +27,7 @@ test: $(STAMP)
 
 # fault injection: every curated fault (tests/mutants.py) must make a test fail
 mutants: $(STAMP)
-	$(BIN)/python -m tests.mutants
+	$(BIN)/python -m tests.mutants $(MUTANTS_ARGS)
 
 reproduce: $(STAMP)
 	$(BIN)/exms reproduce --out $(OUT)

@@ -5,17 +5,19 @@ term dropped from a balance) by replacing one attribute, ``"module:Name.attribut
 with ``patch(original)``; ``tests`` lists the test files that should notice. For each
 fault a fresh pytest process runs those files with the fault applied before collection
 (this module is also the pytest plugin that applies it, chosen by ``EXMS_MUTANT``), in a
-cache directory of its own, so that no genset map built by the unbroken model is reused.
-A fault survives when every test still passes; the run fails if one does, or if the
-unbroken model does not pass the same files first. A fault's run stops at its first failing
-test. The unbroken run's disk caches that a fault cannot reach are copied into its own
-first: the genset maps when the patched module is none of the files the maps' model
-version hashes, the engine's phased cycle when it is none of the cycle's (each cache is
-keyed by the digest of those files, so the copy is what the fault would build again).
+cache directory of its own, so that nothing the unbroken model cached and the fault would
+change is reused: into it are copied only the unbroken run's genset maps when the patched
+module is none of the files the maps' model version hashes, and its phased cycles when it
+is none of the cycle's (each cache is keyed by the digest of those files, so the copy is
+what the fault would build again). A fault's run stops at its first failing test. A fault
+survives when every test still passes; the run fails if one does, or if the unbroken model
+does not pass the same files first (a run of them, unless ``--unbroken-cache`` names the
+cache of one that just passed).
 Usage::
 
     python -m tests.mutants                 # every fault, two at a time
     python -m tests.mutants --list          # the faults and their test files
+    python -m tests.mutants --unbroken-cache .exms_cache   # after a passing make test
     python -m tests.mutants motor-iron-loss-x1.1 battery-r0-x1.1 --jobs 1
 
 To cover a new law, add a :class:`Fault` with a target, a patch (the helpers below build
@@ -524,6 +526,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("faults", nargs="*", help="fault names (default: all)")
     parser.add_argument("--jobs", type=int, default=2, help="faults run at once")
     parser.add_argument("--list", action="store_true", help="list the faults and stop")
+    parser.add_argument(
+        "--unbroken-cache", type=Path, metavar="DIR",
+        help="skip the unbroken run: DIR is the cache of a run in which these test files "
+        "have just passed unbroken (CI gives the one its make test leaves)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     chosen = [fault(n) for n in args.faults] if args.faults else list(FAULTS)
     if args.list:
@@ -534,15 +541,23 @@ def main(argv: list[str] | None = None) -> int:
     files = tuple(sorted({t for f in chosen for t in f.tests}))
     with tempfile.TemporaryDirectory(prefix="exms-mutants-") as tmp:
         base = Path(tmp)
-        unbroken = Path(tempfile.mkdtemp(prefix="unbroken-", dir=base))
-        rc, failed, tail = run_pytest(files, None, unbroken, options=_spread(args.jobs))
-        if rc != 0:
-            print(tail)
-            print(f"the unbroken model fails {len(failed)} test(s) of {files}: fix that first")
-            return 2
-        print(f"baseline: {len(files)} test files pass ({time.perf_counter() - start:.0f} s)")
+        if args.unbroken_cache is not None:
+            unbroken = args.unbroken_cache
+            if not unbroken.is_dir():
+                print(f"--unbroken-cache {unbroken}: no such folder")
+                return 2
+            print(f"baseline: taken as passed, with its cache {unbroken}")
+        else:
+            workdir = Path(tempfile.mkdtemp(prefix="unbroken-", dir=base))
+            rc, failed, tail = run_pytest(files, None, workdir, options=_spread(args.jobs))
+            if rc != 0:
+                print(tail)
+                print(f"the unbroken model fails {len(failed)} test(s) of {files}: fix that first")
+                return 2
+            print(f"baseline: {len(files)} test files pass ({time.perf_counter() - start:.0f} s)")
+            unbroken = workdir / "cache"
         with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
-            outcomes = list(pool.map(lambda f: run_fault(f, base, unbroken / "cache"), chosen))
+            outcomes = list(pool.map(lambda f: run_fault(f, base, unbroken), chosen))
     for o in outcomes:
         print(f"{o.fault.name}: {o.status}, {o.seconds:.0f} s ({o.fault.target})")
         for test, count in _by_test(o.failed):
