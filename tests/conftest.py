@@ -16,16 +16,6 @@ settings.load_profile("exms")
 os.environ.setdefault("EXMS_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".exms_cache"))
 
 
-#: files whose set-up takes minutes (reference-grid DP solves): collected first, so that a
-#: parallel run (make test: pytest-xdist, a file on one process) starts them at once instead
-#: of ending on them while the other process waits
-FIRST = ("test_reference_gaps.py",)
-
-
-def pytest_collection_modifyitems(session, config, items):
-    items.sort(key=lambda item: item.path.name not in FIRST)  # stable: the rest keep order
-
-
 @pytest.fixture(scope="session")
 def cfg():
     from exms_gym.config import load_vehicle_config
