@@ -58,7 +58,7 @@ __all__ = [
 #: the representations of the genset's running costs
 COSTS = ("poly", "table")
 #: the stage kernels of ``--backend`` (:func:`solver_kernel`), the default first
-BACKENDS = ("lanes", "numba", "torch")
+BACKENDS = ("auto", "lanes", "numba", "torch")
 
 
 @dataclass(frozen=True)
@@ -259,9 +259,10 @@ def solve_problem_file(
 
 
 def solver_kernel(backend: str, device: str = "cpu", dtype: str = "float32") -> str:
-    """The solver's stage kernel (``solve(kernel=...)``) for ``--backend lanes|numba|torch``
-    (``lanes``: the default CPU kernel, SOC rows as SIMD lanes; ``numba``: the stencil
-    kernel before it, the same results), checked with the device and dtype before any work.
+    """The solver's stage kernel (``solve(kernel=...)``) for ``--backend
+    auto|lanes|numba|torch`` (``auto``: the default, the faster of the two CPU kernels on the
+    solve's own stages; ``lanes``: SOC rows as SIMD lanes; ``numba``: the stencil kernel,
+    the same results), checked with the device and dtype before any work.
 
     Raises:
         InputError: an unknown backend or dtype, or a device or float64 on a CPU kernel.

@@ -8,13 +8,14 @@
    plain ops and through ``torch.compile``, its compile time apart) on the same threads;
    then the whole stage, lanes against stencil, on all threads.
 2. Whole solves of the quick grid on munson-slope: ``"lanes"`` against ``"numba"``,
-   alternating, with the relative difference of the forward cost, and once on the torch
-   stage (CPU).
+   alternating, with the relative difference of the forward cost; ``"auto"`` (the
+   default, :mod:`dp_benchmark.auto_kernel`) among them, with the kernel it chose and its
+   time against the faster of the two; and once on the torch stage (CPU).
 3. The quick grid on every (mission, objective) pair of the three Munson missions: one
    solve per kernel, lanes against numba, each pair checked to give the same cost-to-go,
    policy and trajectory to the bit (or the same refusal); then one whole solve of the
-   reference grid (``exms evaluate``'s default) on ``--mission`` / ``--objective``, its
-   wall time against the quick grid's.
+   reference grid (``exms evaluate``'s default) on ``--mission`` / ``--objective`` with
+   the default kernel, its wall time against the quick grid's.
 4. With ``--paper`` (or ``EXMS_BENCH_PAPER=1``): one paper-grid solve of ``--mission`` /
    ``--objective`` with the default kernel, alone in a child process (minutes; its wall
    time and peak resident memory, no ratio).
@@ -311,10 +312,11 @@ def main(argv: list[str] | None = None) -> None:
 
     print(f"whole solves, {args.mission} {args.objective}, quick grid, the kernels alternating "
           f"(the backward pass picks its threads by stage size, the same rule for both):")  # fmt: skip
-    res = bench_solves(model, ("lanes", "numba"))
-    cur, prev = res["lanes"], res["numba"]
+    res = bench_solves(model, ("lanes", "numba", "auto"))
+    cur, prev, auto = res["lanes"], res["numba"], res["auto"]
     print_solve(cur, "lanes")
     print_solve(prev, "numba")
+    print_solve(auto, "auto")
     cur_quick_wall = cur["wall_s"]
     rel = abs(cur["forward_cost"] - prev["forward_cost"]) / max(abs(prev["forward_cost"]), 1e-30)
     fuel = float(simulate(pt, demand, cur["sol"])["fuel_g_s"].sum() / 1e3)
@@ -322,19 +324,25 @@ def main(argv: list[str] | None = None) -> None:
           f"{prev['backward_s'] / cur['backward_s']:.2f}x the speed; forward cost relative "
           f"difference {rel:.1e}, same cost-to-go and policy {_same(cur['sol'], prev['sol'])}; "
           f"fuel {fuel:.3f} kg")  # fmt: skip
+    best = min(cur["wall_s"], prev["wall_s"])
+    print(f"  auto chose {auto['sol'].kernel}: wall {auto['wall_s'] / best:.2f}x the faster "
+          f"kernel's; same cost-to-go and policy {_same(auto['sol'], cur['sol'])}; trials "
+          + ", ".join(f"{k.split('_')[1]} {v:.3g} ns/evaluation"
+                      for k, v in auto["sol"].timings.items() if k.startswith("auto_")))  # fmt: skip
     # the torch stage on the CPU, once (compiled by default at this size, compile included)
     tor = bench_solves(model, ("torch",), repeat=1)["torch"]
     print_solve(tor, "torch", repeat=1)
     rel_t = abs(tor["forward_cost"] - cur["forward_cost"]) / max(abs(cur["forward_cost"]), 1e-30)
     print(f"  torch against lanes: wall {cur['wall_s'] / tor['wall_s']:.2f}x the speed, forward "
           f"cost relative difference {rel_t:.1e}")  # fmt: skip
-    del res, cur, prev, tor
+    del res, cur, prev, auto, tor
     print("quick grid, every pair, one solve per kernel (lanes, numba):")
     for mission, objective, ta, tb, what in bench_missions():
         print(f"  {mission:>18} {objective:>18}: lanes {ta:6.2f} s, numba {tb:6.2f} s "
               f"({tb / ta:.2f}x); {what}")  # fmt: skip
-    ref, ref_wall = _solve_once(model, "reference", "lanes")
-    print(f"reference grid, {args.mission} {args.objective}, lanes {ref.axes.shape}: wall "
+    ref, ref_wall = _solve_once(model, "reference", "auto")
+    print(f"reference grid, {args.mission} {args.objective}, auto ({ref.kernel}) "
+          f"{ref.axes.shape}: wall "
           f"{ref_wall:.1f} s ({ref_wall / cur_quick_wall:.1f}x the quick grid's), backward "
           f"{ref.backward_time_s:.1f} s ({rate(ref.evaluations, ref.backward_time_s):.3g} "
           f"eval/s), forward cost {ref.forward_cost:.6g}")  # fmt: skip

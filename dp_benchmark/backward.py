@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from dp_benchmark.auto_kernel import CANDIDATES, AutoKernel
 from dp_benchmark.checkpoint import BackwardCheckpoint, LoopState, SolveInterrupted
 from dp_benchmark.diagnostics import empty_box_error
 from dp_benchmark.grid import GridAxes
@@ -58,7 +59,7 @@ __all__ = [
 
 ROW_BLOCK = 8  # SOC rows per block of the stencil kernel
 # the stage kernels backward_pass can run
-KERNELS = ("lanes", "numba", "fused", "numpy", "torch")
+KERNELS = ("auto", "lanes", "numba", "fused", "numpy", "torch")
 # Below this many evaluations per stage the kernel runs on one thread (a thread team's
 # start-up and barrier cost more than they save, worst on a busy machine); the next
 # stage's tables are built on another thread meanwhile.
@@ -77,6 +78,8 @@ class BackwardPass:
     temp_side_s: float  # of which tabulating the T side (on its own thread)
     resumed_stages: int = 0  # stages read back from a checkpoint instead of solved
     checkpoint_s: float = 0.0  # time spent saving checkpoints (this run)
+    kernel: str = ""  # the kernel the stages ran on ("auto": the one it chose)
+    kernel_timings: dict[str, float] | None = None  # "auto"'s trials (AutoKernel.timings)
 
 
 def terminal_slope(cost_bound: float, tol: float, factor: float = 10.0) -> float:
@@ -108,7 +111,7 @@ def backward_pass(
     *,
     progress: bool = False,
     store_policy: bool = True,
-    kernel: str = "lanes",
+    kernel: str = "auto",
     tie_rtol: float = 4e-7,
     checkpoint: BackwardCheckpoint | None = None,
     device: str = "cpu",
@@ -125,7 +128,9 @@ def backward_pass(
         slope_t: the T_gen penalty's slope per kelvin past a row's feasible range.
         progress: show a progress bar with stages per second and the time left.
         store_policy: keep the uint16 policy of every stage.
-        kernel: ``"lanes"`` (:func:`~dp_benchmark.lanes.stage_lanes`, SOC rows as SIMD
+        kernel: ``"auto"`` (the faster of ``"lanes"`` and ``"numba"`` on this solve's own
+            stages, :mod:`dp_benchmark.auto_kernel`), ``"lanes"``
+            (:func:`~dp_benchmark.lanes.stage_lanes`, SOC rows as SIMD
             lanes, where every next temperature is within one cell, else ``"fused"``),
             ``"numba"`` (the fused parallel stencil kernel under the same condition, else
             ``"fused"``), ``"fused"`` (the fused parallel gather kernel
@@ -164,23 +169,30 @@ def backward_pass(
     n_tp = padded_width(n_t)
     jp = np.zeros((n_s + 2, n_tp), np.float32)  # padded copy of J_{k+1} for the stencil kernel
     # the lane kernel's vector code exists only compiled: without numba's JIT (debugging)
-    # its stages run on the gather kernel
-    use_lanes = kernel == "lanes" and not numba.config.DISABLE_JIT  # type: ignore[attr-defined]
+    # its stages run on the gather kernel, and so do "auto"'s
+    jit = not numba.config.DISABLE_JIT  # type: ignore[attr-defined]
+    use_lanes = kernel in ("lanes", "auto") and jit
+    auto = AutoKernel(box[:n]) if kernel == "auto" and jit else None
     lanes = lane_tables(st) if use_lanes else None
     tiles = tile_buffer(n_s + 2, n_t) if use_lanes else None  # J_{k+1} for "lanes"
     evaluations = 0
     t0 = time.perf_counter()
     t_side_s = 0.0
 
-    def tables(k: int) -> tuple[TempTables, np.ndarray | None, float]:
+    def tables(k: int, needs: tuple[str, ...]) -> tuple[TempTables, dict, float]:
+        """Stage k's T side and the coefficients of the kernels in ``needs`` (``None``
+        where the kernel does not apply)."""
         ts = time.perf_counter()
         tt = temp_tables(model, axes, k, dt)
-        coef = None
-        if kernel == "numba":
-            coef = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp)
-        elif use_lanes:
-            coef = lane_coefficients(tt.t_idx, tt.t_w, tt.t_cost)
+        coef = {}
+        if "numba" in needs:
+            coef["numba"] = stencil_coefficients(tt.t_idx, tt.t_w, tt.t_cost, n_tp)
+        if "lanes" in needs and use_lanes:
+            coef["lanes"] = lane_coefficients(tt.t_idx, tt.t_w, tt.t_cost)
         return tt, coef, time.perf_counter() - ts
+
+    def needs(k: int) -> tuple[str, ...]:
+        return auto.needs(k) if auto is not None else (kernel,)
 
     scale_next = abs_max_feasible(cost_to_go[n])
     t_viable = np.full((n + 1, n_s + 1), -np.inf)
@@ -200,12 +212,12 @@ def backward_pass(
     with _progress(progress, n) as bar, pool, _numba_threads(threads), saving:
         task = bar.add_task("backward", total=n, rate="-", completed=n - 1 - k_start)
         if k_start >= 0:
-            ahead = pool.submit(tables, k_start)
+            ahead = pool.submit(tables, k_start, needs(k_start))
         for k in range(k_start, -1, -1):
             tt, coef, t_tab = ahead.result()
             t_side_s += t_tab
             if k > 0:
-                ahead = pool.submit(tables, k - 1)  # built while this stage's kernel runs
+                ahead = pool.submit(tables, k - 1, needs(k - 1))  # built while this one runs
             i0, i1, j0, j1, f0, f1 = (int(v) for v in box[k])
             j_next = cost_to_go[k + 1]
             scale = scale_next
@@ -216,27 +228,34 @@ def backward_pass(
             u_hi = np.minimum(sk.u_hi, tt.u_last).astype(np.int32)
             u_hi = np.maximum(u_hi, u_lo)
             pol = policy[k] if policy is not None else scratch_pol
+            name, timed = kernel, False
+            if auto is not None:
+                have = tuple(c for c in CANDIDATES if coef.get(c) is not None)
+                name, timed = auto.kernel_at(k, have)
+            tk = time.perf_counter()
             # the viable T_gen bound of this stage, for the forward pass
             viable_temp_kernel(
                 t_viable[k + 1], sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_next_c, axes.temp_c,
                 model.t_gen_max_c, 0, n_s, t_viable[k],
             )  # fmt: skip
-            if coef is not None and lanes is not None:
+            if name == "lanes" and coef.get("lanes") is not None and lanes is not None:
                 ev = stage_lanes(
-                    j_next, sk.s_idx, lanes, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
-                    cost_to_go[k], pol, tiles,
+                    j_next, sk.s_idx, lanes, u_lo, u_hi, coef["lanes"], i0, i1, j0, j1,
+                    tie_tol, cost_to_go[k], pol, tiles,
                 )  # fmt: skip
-            elif coef is not None:
+            elif name == "numba" and coef.get("numba") is not None:
                 pad_cost_to_go(j_next, jp)
                 ev = stage_kernel_stencil(
-                    j_next, sk.s_idx, sk.s_w, u_lo, u_hi, coef, i0, i1, j0, j1, tie_tol,
-                    ROW_BLOCK, cost_to_go[k], pol, jp,
+                    j_next, sk.s_idx, sk.s_w, u_lo, u_hi, coef["numba"], i0, i1, j0, j1,
+                    tie_tol, ROW_BLOCK, cost_to_go[k], pol, jp,
                 )  # fmt: skip
             else:
                 ev = stage_fn(
                     j_next, sk.s_idx, sk.s_w, u_lo, u_hi, tt.t_idx, tt.t_w, tt.t_cost,
                     i0, i1, j0, j1, tie_tol, cost_to_go[k], pol,
                 )  # fmt: skip
+            if timed and auto is not None:
+                auto.record(name, time.perf_counter() - tk, int(ev))
             evaluations += int(ev)
             if not (cost_to_go[k, i0:i1, j0:j1] < INFEASIBLE).any():
                 raise empty_box_error(model, axes, st, tt, cost_to_go, box, k)
@@ -255,6 +274,8 @@ def backward_pass(
         cost_to_go, policy, t_viable, evaluations, backward_s, t_side_s,
         resumed_stages=n - 1 - k_start,
         checkpoint_s=checkpoint.save_s if checkpoint is not None else 0.0,
+        kernel=auto.result() if auto is not None else kernel,
+        kernel_timings=auto.timings() if auto is not None else None,
     )  # fmt: skip
 
 

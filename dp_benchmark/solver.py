@@ -9,8 +9,10 @@ that are both reachable from (SOC_0, T_0) (forward bounds) and able to reach the
 window (backward bounds on SOC). The cost-to-go of every stage is kept in float32 and the
 policy as uint16 control indices, on the host.
 
-The stage kernel is chosen by ``kernel=``: ``"lanes"`` (the default: SOC rows as SIMD
-lanes, :mod:`dp_benchmark.lanes`), ``"numba"`` (the fused parallel stencil kernel),
+The stage kernel is chosen by ``kernel=``: ``"auto"`` (the default: whichever of the next
+two runs this solve's stages faster, timed on its first large ones,
+:mod:`dp_benchmark.auto_kernel`), ``"lanes"`` (SOC rows as SIMD lanes,
+:mod:`dp_benchmark.lanes`), ``"numba"`` (the fused parallel stencil kernel),
 ``"fused"``, ``"numpy"`` (the plain reference) or ``"torch"``
 (:mod:`dp_benchmark.torch_stage`: the same stage in torch, with ``device="cpu"`` or
 ``"cuda"``); ``dtype="float64"`` keeps the cost-to-go and does the stage arithmetic in
@@ -136,7 +138,7 @@ def solve(
     *,
     progress: bool = False,
     store_policy: bool = True,
-    kernel: str = "lanes",
+    kernel: str = "auto",
     tie_rtol: float = 4e-7,
     checkpoint: Checkpointing | None = None,
     device: str = "cpu",
@@ -151,7 +153,9 @@ def solve(
         progress: show a progress bar with stages per second and the time left.
         store_policy: keep the uint16 policy of every stage (not needed by the forward
             pass, which re-minimizes; ``False`` saves 2 bytes per state and stage).
-        kernel: ``"lanes"`` (SOC rows as SIMD lanes where every next temperature is
+        kernel: ``"auto"`` (the faster of ``"lanes"`` and ``"numba"``, measured on the
+            solve's own stages; the solution's ``kernel`` names the one chosen),
+            ``"lanes"`` (SOC rows as SIMD lanes where every next temperature is
             within one cell of its grid temperature, else the gather kernel), ``"numba"``
             (fused parallel kernel, the stencil form under the same condition),
             ``"fused"`` (the fused parallel gather kernel at every stage) or ``"numpy"``
@@ -214,7 +218,7 @@ def solve(
             ckpt.discard()
         raise
     cost_to_go, policy, t_viable = bw.cost_to_go, bw.policy, bw.t_viable_c
-    timings = {"setup_s": setup_s, "temp_side_s": bw.temp_side_s}
+    timings = {"setup_s": setup_s, "temp_side_s": bw.temp_side_s, **(bw.kernel_timings or {})}
     if ckpt is not None:
         ckpt.close()
         timings.update(checkpoint_s=bw.checkpoint_s, checkpoint_write_s=ckpt.write_s,
@@ -232,7 +236,7 @@ def solve(
         forward_time_s=forward_s,
         evaluations=bw.evaluations,
         storage_bytes=int(storage),
-        kernel=kernel,
+        kernel=bw.kernel,
         timings=timings,
         t_viable_c=t_viable,
         device=device,

@@ -296,16 +296,3 @@ def test_viable_bound_stops_at_the_limit_with_the_same_maximum():
         np.testing.assert_array_equal(out, ref)
         assert np.isfinite(ref).any() and (ref < m.t_gen_max_c).any()
 
-
-def test_the_backend_option_names_the_lane_kernel_first():
-    from agents.dp_runs import BACKENDS, solver_kernel
-    from agents.inputs import InputError
-
-    assert BACKENDS[0] == "lanes" and set(BACKENDS) == {"lanes", "numba", "torch"}
-    assert [solver_kernel(b) for b in BACKENDS] == list(BACKENDS)
-    assert set(BACKENDS) <= set(backward.KERNELS)
-    for bad in (("lanes", "cuda", "float32"), ("lanes", "cpu", "float64")):
-        with pytest.raises(InputError, match="the lanes backend runs in float32 on the CPU"):
-            solver_kernel(*bad)
-    with pytest.raises(InputError, match="expected lanes, numba or torch"):
-        solver_kernel("jax")

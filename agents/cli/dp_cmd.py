@@ -25,8 +25,9 @@ _COSTS = typer.Option("poly", "--costs", help="poly (polynomial fits) | table (r
 _PROGRESS = typer.Option(True, "--progress/--no-progress", help="Show a progress bar.")
 _OVERWRITE = typer.Option(False, "--overwrite", help="Empty a non-empty --out folder first.")
 _BACKEND = typer.Option(
-    "lanes", "--backend",
-    help="Stage kernel: lanes (CPU, SIMD over SOC rows) | numba (CPU, the stencil kernel) | torch.",
+    "auto", "--backend",
+    help="Stage kernel: auto (the faster CPU kernel, timed on the solve) | lanes (CPU, SIMD "
+    "over SOC rows) | numba (CPU, the stencil kernel) | torch.",
 )  # fmt: skip
 _DEVICE = typer.Option("cpu", "--device", help="Where the torch backend runs: cpu | cuda.")
 _DTYPE = typer.Option("float32", "--dtype", help="float32 | float64 (float64: torch backend).")
