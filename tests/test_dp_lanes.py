@@ -295,4 +295,3 @@ def test_viable_bound_stops_at_the_limit_with_the_same_maximum():
         ref = _viable_reference(tv_next, st, lo, hi, tt.t_next_c, axes.temp_c, m.t_gen_max_c)
         np.testing.assert_array_equal(out, ref)
         assert np.isfinite(ref).any() and (ref < m.t_gen_max_c).any()
-
