@@ -203,3 +203,19 @@ def test_cli_list_and_show(tmp_path: Path) -> None:
     assert png.is_file() and png.stat().st_size > 10_000
     bad = runner.invoke(app, ["missions", "show", "no-such-mission"])
     assert bad.exit_code == 2
+
+
+def test_cli_show_prints_a_user_file_name_with_brackets_as_it_is(tmp_path: Path) -> None:
+    """The name is text, not rich markup, in which "[b]" or "[red]" would vanish."""
+    from typer.testing import CliRunner
+
+    from agents.cli import app
+
+    speeds = "".join(f"{t},{min(t, 10)},0\n" for t in range(60))
+    for name in ("trip[b].csv", "run[red]2.csv"):
+        p = _write(tmp_path, "time_s,speed_mps,grade\n" + speeds, name)
+        shown = CliRunner().invoke(app, ["missions", "show", str(p)])
+        assert shown.exit_code == 0, shown.output
+        stem = name.removesuffix(".csv")
+        assert f"{stem}: User cycle from {name}" in shown.output
+        assert f"provenance: user file {name}" in shown.output

@@ -15,7 +15,7 @@ app = typer.Typer(help="Dynamic Programming benchmark.", no_args_is_help=True)
 
 _MISSION = typer.Option(None, "--mission", help="Shipped mission name (exms missions list).")
 _CYCLE = typer.Option(None, "--cycle", help="Mission CSV (time_s, speed_mps, grade).")
-_AUX = typer.Option(None, "--aux-kw", help="Constant auxiliary load [kW].")
+_AUX = typer.Option(None, "--aux-kw", help="Constant auxiliary load, kW.")
 _OBJ = typer.Option(
     "fuel", "--objective",
     help="fuel | exergy_destruction | heat_exergy, or weights such as fuel=1,heat_exergy=0.5.",

@@ -20,6 +20,7 @@ def maps(
 ) -> None:
     """Write the engine, generator and operating-line maps, the fits and their figures."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from agents.inputs import check_out_dir, checked_vehicle, prepare_out_dir
@@ -44,6 +45,6 @@ def maps(
     console.print(table)
     console.print(
         f"P_gen range up to {summary['p_gen_max_w'] / 1e3:.0f} kW; "
-        f"{len(summary['figures'])} figures; vehicle {v.name} ({v.digest}); wrote {out} in "
-        f"{time.perf_counter() - t0:.1f} s"
+        f"{len(summary['figures'])} figures; vehicle {escape(v.name)} ({v.digest}); "
+        f"wrote {escape(str(out))} in {time.perf_counter() - t0:.1f} s"
     )

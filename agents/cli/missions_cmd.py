@@ -64,6 +64,7 @@ def show(
 ) -> None:
     """Print a mission's figures (duration, distance, wheel power and energy, regeneration)."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from exms_gym.demand import summarize
@@ -72,8 +73,9 @@ def show(
         m, cfg = _load(mission, aux_kw, vehicle, plot)
     s = summarize(m, cfg)
     console = Console()
-    console.print(f"[bold]{m.name}[/bold]: {m.description}")
-    console.print(f"[dim]provenance: {m.provenance}[/dim]")
+    # a user file's name is text, not markup: "run[2].csv" keeps its brackets
+    console.print(f"[bold]{escape(m.name)}[/bold]: {escape(m.description)}")
+    console.print(f"[dim]provenance: {escape(m.provenance)}[/dim]")
     table = Table(show_header=True)
     table.add_column("quantity")
     table.add_column("value", justify="right")
@@ -101,7 +103,7 @@ def show(
         table.add_row(*row)
     console.print(table)
     if s["infeasible"] is not None:
-        console.print(f"[yellow]not feasible for this vehicle:[/yellow] {s['infeasible']}")
+        console.print(f"[yellow]not feasible for this vehicle:[/yellow] {escape(s['infeasible'])}")
     if plot is not None:
         from agents.reports.missions import mission_figure
 

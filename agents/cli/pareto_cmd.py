@@ -20,7 +20,7 @@ def pareto(
     points: Annotated[int, typer.Option("--points", help="Weightings from one to the other.")] = 11,
     grid: Annotated[str, typer.Option("--grid", help="quick | paper | a grid YAML.")] = "quick",
     costs: Annotated[str, typer.Option("--costs", help="poly | table.")] = "poly",
-    aux_kw: Annotated[float | None, typer.Option("--aux-kw", help="Auxiliary load [kW].")] = None,
+    aux_kw: Annotated[float | None, typer.Option("--aux-kw", help="Auxiliary load, kW.")] = None,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
     ] = False,
