@@ -4,11 +4,7 @@ The lane kernel (:mod:`dp_benchmark.lanes`) and the stencil kernel
 (:func:`dp_benchmark.kernels.stage_kernel_stencil`) give the same cost-to-go and policy to
 the bit (``tests/test_dp_lanes.py``), under the same condition (every feasible next
 temperature within one cell). Which one is faster depends on the processor and on the
-stage: on one with AVX-512 the lanes ran a paper-grid stage 2.7 times as fast as the
-stencil; on a 2-core AVX2 one the stencil solved the reference grid in 94–102 s against
-the lanes' 137–192 s, though on the mission's last stages the two kernels were within
-10 % of each other, and ``"auto"`` in 90–97 s (docs/modelling.md §9.7). ``"auto"``
-therefore keeps timing both.
+stage (the measurements are in docs/modelling.md §9.7), so ``"auto"`` keeps timing both.
 
 Only stages whose reachable box holds at least :data:`MIN_BOX_SHARE` of the largest box's
 states are timed, from the start of the stage's work (its viable T_gen bound) to the end

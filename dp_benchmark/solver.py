@@ -10,7 +10,7 @@ window (backward bounds on SOC). The cost-to-go of every stage is kept in float3
 policy as uint16 control indices, on the host.
 
 The stage kernel is chosen by ``kernel=``: ``"auto"`` (the default: whichever of the next
-two runs this solve's stages faster, timed on its first large ones,
+two runs this solve's stages faster, timed on its own large stages,
 :mod:`dp_benchmark.auto_kernel`), ``"lanes"`` (SOC rows as SIMD lanes,
 :mod:`dp_benchmark.lanes`), ``"numba"`` (the fused parallel stencil kernel),
 ``"fused"``, ``"numpy"`` (the plain reference) or ``"torch"``
