@@ -26,24 +26,37 @@ problem infeasible on its grid, its row is left out, the gaps are NaN and ``note
 
 Every input is checked before any run (:func:`check_inputs`): the policy names (each
 known, none twice, a model file that exists), the objectives, the missions (readable,
-drivable by the vehicle), the grid and the output folder, which must be empty unless
-``overwrite`` (then it is emptied first), so that it never mixes two evaluations.
+drivable by the vehicle, no two of one name), the grid and the output folder, which must
+be empty or hold an evaluation of the same inputs (then resumed: each run is written to
+``runs/`` as it ends, :mod:`agents.evaluate_runs`, and only the missing ones are run);
+``overwrite`` empties any other first, so that a folder never mixes two evaluations. The
+runs go one after another in this process, or as Ray tasks (``workers``, ``address``).
 """
 
 from __future__ import annotations
 
 import json
-import time
-from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.inputs import InputError, check_out_dir, checked, checked_vehicle, prepare_out_dir
-from agents.policies.interface import Policy, PolicyError
-from agents.policies.rollout import Trajectory, make_env, replay, simulate
-from exms_gym.cache import CacheDamaged, atomic_write, load_or_none
+from agents.evaluate_runs import (
+    BUILTIN_POLICIES,
+    DPReference,
+    PlannedRun,
+    RunResult,
+    dp_reference,
+    execute_run,
+    load_run,
+    make_policy,
+    save_run,
+)
+from agents.inputs import InputError, check_out_dir, checked, checked_vehicle
+from agents.policies.interface import PolicyError
+from agents.policies.rollout import Trajectory
+from exms_gym.cache import atomic_write, load_or_none
 from exms_gym.digest import digest
 from exms_gym.objectives import OBJECTIVES, check_objective, report_unit
 
@@ -58,8 +71,6 @@ __all__ = [
     "result_row",
 ]
 
-BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac",
-                    "rl_prior", "mpc", "mpc_dp")  # fmt: skip
 RESULT_COLUMNS = (
     "mission", "objective", "policy", "online", "fuel_kg", "exergy_destruction_mj", "heat_exergy_mj",
     "soc_final", "soc_deviation", "charge_sustaining", "objective_value",
@@ -77,132 +88,6 @@ RESULT_COLUMNS = (
 # environment then applied the least-violating one). A policy with such steps did not run
 # the mission within the model's limits, so its gap to the DP, which never violates them,
 # is not a like-for-like comparison.
-
-
-def _cache_dir() -> Path:
-    from exms_gym.maps import cache_dir
-
-    return cache_dir() / "dp"
-
-
-@dataclass(frozen=True)
-class DPReference:
-    """The DP optimum replayed in the environment."""
-
-    trajectory: Trajectory
-    soc_corrected: float  # objective, SI, SOC-corrected
-    solve_time_s: float
-    grid: str
-    cached: bool
-
-
-def dp_reference(pt, mission: str, grid: str = "reference", cache: bool = True) -> DPReference:
-    """Solve (or load from the cache) the DP of ``pt.objective`` on ``mission``.
-
-    The vehicle is the powertrain's (``pt.cfg``). The cache (``$EXMS_CACHE_DIR/dp``,
-    default ``~/.cache/exms/dp``) keys the optimal P_batt sequence by the demand, the
-    objective, the cost representation, the grid file's content, the vehicle config's
-    digest and the DP solver's source (a changed solver solves again).
-    """
-    from dp_benchmark.grid import load_grid
-    from dp_benchmark.problem import PowertrainStageModel
-    from dp_benchmark.solver import solve
-    from dp_benchmark.source import source_digest
-    from exms_gym.env_missions import load_demand
-    from exms_gym.soc_correction import SocCorrection
-
-    env = make_env(pt, mission)
-    p_req = load_demand(mission, pt.cfg, None)[1]
-    g = load_grid(grid)
-    key = digest(pt.objective, pt.costs, pt.cfg.digest(), repr(g), source_digest(),
-                 np.asarray(p_req), length=20)  # fmt: skip
-    file = _cache_dir() / f"{key}.npz"
-    hit = (
-        load_or_none(file, lambda f: _load_reference(f, key, p_req.size), "DP reference cache")
-        if cache
-        else None
-    )  # a damaged file is a miss (one warning line), solved again and replaced
-    cached = hit is not None
-    if hit is not None:
-        p_batt, solve_s = hit
-    else:
-        t0 = time.perf_counter()
-        sol = solve(PowertrainStageModel(pt, p_req), g, store_policy=False)
-        solve_s = time.perf_counter() - t0
-        p_batt = np.asarray(sol.p_batt_w, float)
-        if cache:
-            atomic_write(file, lambda f: np.savez(f, p_batt_w=p_batt, solve_time_s=solve_s,
-                                                 key=np.array(key)))  # fmt: skip
-    tr = replay(env, p_batt, name="dp")
-    tr.wall_time_s = solve_s
-    corr = SocCorrection.from_powertrain(pt)
-    j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
-    return DPReference(tr, j, solve_s, str(grid), cached)
-
-
-def _load_reference(file: Path, key: str, n_stages: int) -> tuple[np.ndarray, float]:
-    """The P_batt sequence and solve time of a DP reference file, checked against its key
-    and the mission's length."""
-    with np.load(file, allow_pickle=False) as z:
-        if str(z["key"]) != key:
-            raise CacheDamaged(f"the file holds the entry {str(z['key'])!r}, not {key!r}")
-        p_batt, solve_s = z["p_batt_w"], float(z["solve_time_s"])
-    if p_batt.shape != (n_stages,) or not np.isfinite(p_batt).all():
-        raise CacheDamaged(f"P_batt of shape {p_batt.shape} (or not finite), not ({n_stages},)")
-    return p_batt, solve_s
-
-
-def make_policy(name: str, pt, mission: str, tuned: dict[str, Any] | None = None) -> Policy:
-    """A policy by name (see :data:`BUILTIN_POLICIES`, except ``dp``) or a model file.
-
-    ``ecms`` is tuned on ``mission`` by bisection (its factor goes into ``tuned``; it knows
-    the mission's future, so its runs are not online results);
-    ``ppo``/``sac`` load the shipped model of ``pt.objective``; ``rl_prior`` is the shipped
-    PPO model's action map with the agent's action held at 0; ``mpc`` previews the
-    mission's demand, ``mpc_dp`` also solves its offline DP for the terminal cost (not an
-    online result: its rows are named ``mpc_dp (offline DP terminal)``).
-    """
-    from agents.policies.ecms import ECMS, AdaptiveECMS, tune_ecms
-    from agents.policies.rl import RLPolicy, shipped_policy_dir
-    from agents.policies.rule_based import PowerFollower, Thermostat
-    from agents.policies.user import is_user_policy, load_user_policy
-
-    if name == "thermostat":
-        return Thermostat(pt)
-    if name == "power_follower":
-        return PowerFollower(pt)
-    if name == "ecms":
-        t = tune_ecms(pt, mission)
-        if tuned is not None:
-            tuned["s"], tuned["within_tolerance"] = t.s, t.within_tolerance
-        return ECMS(pt, t.s, tuned_on=mission)
-    if name == "aecms":
-        return AdaptiveECMS(pt)
-    if name.partition(":")[0] in ("mpc", "mpc_dp"):  # settings may follow, mpc:noise=0.2
-        from agents.policies.mpc import make_mpc
-
-        return make_mpc(name, mission, pt.objective, pt=pt)
-    if name in ("ppo", "sac"):
-        folder = shipped_policy_dir(name, pt.objective)
-        if not (folder / "model.zip").is_file():
-            raise PolicyError(f"no shipped {name.upper()} model for {pt.objective} ({folder})")
-        return RLPolicy(folder).bind(pt)
-    if name == "rl_prior":  # the map alone: its meta.json, not the model
-        from agents.policies.action_maps import MapPolicy, from_meta
-
-        meta_file = shipped_policy_dir("ppo", pt.objective) / "meta.json"
-        amap = from_meta(json.loads(meta_file.read_text())) if meta_file.is_file() else None
-        if amap is None:
-            raise PolicyError(f"the shipped PPO model for {pt.objective} acts without a map")
-        return MapPolicy(pt, amap)
-    if is_user_policy(name):
-        return load_user_policy(name, pt)
-    if name.endswith(".zip") or Path(name).is_dir():
-        pol = RLPolicy(name).bind(pt)
-        pol.name = Path(name).stem if name.endswith(".zip") else Path(name).name
-        return pol
-    raise PolicyError(f"unknown policy {name!r}; expected one of {BUILTIN_POLICIES}, FILE.zip "
-                      "or FILE.py:NAME")  # fmt: skip
 
 
 #: the largest |SOC_f - SOC_0| of a run called charge-sustaining (docs/modelling.md §10)
@@ -306,6 +191,55 @@ def check_inputs(policies: list[str], missions: list[str], objectives: list[str]
     return v
 
 
+def _policy_files(name: str, objectives: list[str]) -> list[str]:
+    """The digests of the files a policy runs from (a user's file, a model, the shipped
+    RL models), so that an edited one makes another evaluation."""
+    from agents.policies.rl import shipped_policy_dir
+    from agents.policies.user import is_user_policy
+
+    if name in ("ppo", "sac", "rl_prior"):
+        algo = "ppo" if name == "rl_prior" else name
+        folders = [shipped_policy_dir(algo, o) for o in objectives]
+        files = [f / n for f in folders for n in ("model.zip", "meta.json")]
+    elif is_user_policy(name):
+        files = [Path(name.rsplit(":", 1)[0])]
+    elif name.endswith(".zip"):
+        files = [Path(name)]
+    elif Path(name).is_dir():
+        files = [Path(name) / "model.zip", Path(name) / "meta.json"]
+    else:
+        files = []
+    return [digest(f.read_bytes()) for f in files if f.is_file()]
+
+
+def _plan(policies: list[str], missions: list[str], objectives: list[str], v: Any,
+          grid: str) -> tuple[list[PlannedRun], str]:  # fmt: skip
+    """Every run of an evaluation, in the order of its results (objective, mission, then
+    the DP and the policies as given), and the digest of its inputs (its stamp)."""
+    from agents.stamps import stamp
+    from dp_benchmark.grid import load_grid
+    from exms_gym.env_missions import load_demand
+
+    names: dict[str, tuple[str, str]] = {}
+    for m in missions:
+        name, p_req = load_demand(m, v.cfg, None)[:2]
+        other = next((k for k, (n, _) in names.items() if n == name), None)
+        if other is not None:
+            raise InputError("missions", f"{other} and {m} are both named {name!r}: an "
+                             "evaluation files its results by the mission's name")  # fmt: skip
+        names[m] = (name, digest(np.asarray(p_req)))
+    order = (["dp"] if "dp" in policies else []) + [p for p in policies if p != "dp"]
+    runs = [PlannedRun(m, names[m][0], o, p) for o in objectives for m in missions for p in order]
+    value = stamp(v.digest, part="evaluate", objectives=objectives, grid=repr(load_grid(grid)),
+                  missions=[names[m] for m in missions],
+                  policies=[(p, _policy_files(p, objectives)) for p in order])  # fmt: skip
+    return runs, value
+
+
+def _read_record(file: Path) -> str:
+    return str(json.loads(file.read_text())["stamp"])
+
+
 def evaluate(
     policies: list[str],
     missions: list[str],
@@ -316,6 +250,9 @@ def evaluate(
     figures: bool = True,
     progress: bool = True,
     overwrite: bool = False,
+    resume: bool = True,
+    workers: int = 1,
+    address: str | None = None,
     vehicle: Any = None,
 ):
     """Run every policy on every mission and objective of ``vehicle`` (a profile name, a
@@ -325,80 +262,70 @@ def evaluate(
     ``attrs["notes"]`` is ``notes.json`` (with ``dp_failed``: the DP references the DP
     found infeasible, their gaps left NaN).
 
+    Each run is written to ``out/runs/`` as it ends (:mod:`agents.evaluate_runs`). With
+    ``resume``, a folder that holds an evaluation of the same inputs (``evaluation.json``:
+    the policies and their files, the missions' demand, the objectives, the grid, the
+    vehicle, the model and solver sources) is kept and only its missing runs are run; any
+    other non-empty folder is emptied first with ``overwrite``, else refused.
+
+    ``workers`` > 1 runs the runs as Ray tasks on a local Ray of that many cores (one
+    core each, the DP's memory asked for); ``address`` joins a running Ray cluster
+    instead, on whose every node the package, and any mission, grid or policy file given
+    by path, must be found at the same path.
+
     Raises:
-        InputError: a bad input (:func:`check_inputs`), or ``out`` is a file, cannot be
-            written, or is not empty and not ``overwrite``.
+        InputError: a bad input (:func:`check_inputs`, ``workers``), two missions of one
+            name, or ``out`` is a file, cannot be written, or holds something else.
+        PolicyError: a model or policy file the user named, or a shipped RL model, that
+            cannot run (the runs done so far are kept for a rerun).
     """
     import pandas as pd
 
-    from agents.policies.user import is_user_policy
-    from agents.reference_errors import reference_error
+    from agents.inputs import resume_dir
     from agents.reports.leaderboard import leaderboard
-    from exms_gym.powertrain import Powertrain
-    from exms_gym.soc_correction import SocCorrection
 
-    check_out_dir(out, overwrite=overwrite)
+    check_out_dir(out, overwrite=True)  # a file, or a folder that cannot be written
     v = check_inputs(policies, missions, objectives, grid, vehicle)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError("workers", f"the number of workers must be a whole number >= 1, "
+                         f"got {workers!r}")  # fmt: skip
     objectives = [check_objective(o) for o in objectives]
-    out = prepare_out_dir(out, overwrite=overwrite)
-    rows: list[dict] = []
-    notes: dict[str, Any] = {"grid": grid, "tuned": {}, **v.record()}
-    trajs: dict[tuple[str, str], list[Trajectory]] = {}
-    for objective in objectives:
-        pt = Powertrain(v.cfg, objective=objective)
-        corr = SocCorrection.from_powertrain(pt)
-        for mission in missions:
-            env = make_env(pt, mission)
-            name = env.unwrapped.mission_name
-            dp = None
-            if "dp" in policies:
-                try:
-                    dp = dp_reference(pt, mission, grid)
-                except ValueError as err:  # the DP's InfeasibleProblemError among them
-                    notes.setdefault("dp_failed", {})[f"{name}/{objective}"] = str(err)
-                    if progress:
-                        print(f"{name:>20} {objective:>18}              dp: failed: {err}")
-            dp_j = dp.soc_corrected if dp is not None else None
-            ref_err = reference_error(name, objective, v.digest, grid)
-            runs = []
-            if dp is not None:
-                dp.trajectory.mission = name
-                rows.append(
-                    result_row(dp.trajectory, dp.soc_corrected, dp_j, ref_err, online=False)
-                )
-                runs.append(dp.trajectory)
-            for pname in policies:
-                if pname == "dp":
-                    continue
-                tuned: dict[str, Any] = {}
-                t0 = time.perf_counter()
-                try:
-                    pol = make_policy(pname, pt, mission, tuned)
-                    setup = time.perf_counter() - t0
-                    tr = simulate(pol, env)
-                except PolicyError as err:
-                    if pname in ("ppo", "sac") or Path(pname).suffix == ".zip" \
-                            or is_user_policy(pname):  # fmt: skip
-                        raise
-                    notes.setdefault("failed", {})[f"{name}/{objective}/{pname}"] = str(err)
-                    continue
-                tr.wall_time_s += setup
-                tr.mission = name
-                j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
-                online = pol.describe().get("online", True) is not False
-                rows.append(result_row(tr, j, dp_j, ref_err, online=online))
-                runs.append(tr)
-                if tuned:
-                    notes["tuned"][f"{name}/{objective}/{pol.name}"] = tuned
-                if progress:
-                    print(_progress_line(rows[-1]))
-            if runs:
-                trajs[(name, objective)] = runs
-                _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", runs)
-    for row in rows:
-        row.update(v.record())
+    runs, value = _plan(policies, missions, objectives, v, grid)
+    record = Path(out) / "evaluation.json"
+    ours = resume and load_or_none(record, _read_record, "evaluation record") == value
+    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours,
+                     holds="is not empty and holds no evaluation of these inputs to resume")  # fmt: skip
+    inputs = {"stamp": value, "policies": policies, "missions": missions,
+              "objectives": objectives, "grid": grid, **v.record()}  # fmt: skip
+    atomic_write(record, lambda f: f.write_text(json.dumps(inputs, indent=2)))
+    results: dict[str, RunResult] = {}
+    for r in runs:
+        hit = load_or_none(out / "runs" / f"{r.key}.npz", partial(load_run, run=r),
+                           "evaluation run", "running it again")  # fmt: skip
+        if hit is not None:
+            results[r.key] = hit
+    shown: set[str] = set(results) if progress else set()
+
+    def finished(r: PlannedRun, res: RunResult) -> None:
+        if res.status == "failed" and res.fatal:
+            raise PolicyError(res.error)
+        save_run(out / "runs" / f"{r.key}.npz", r, res)
+        results[r.key] = res
+        if progress:
+            _show(runs, results, shown, v, grid)
+
+    todo = [r for r in runs if r.key not in results]
+    if todo and workers == 1 and address is None:
+        powertrains: dict[str, Any] = {}
+        for r in todo:
+            finished(r, execute_run(r, v.cfg, grid, powertrains=powertrains))
+    elif todo:
+        _on_ray(todo, v, grid, workers, address, finished)
+    rows, notes, trajs = _assemble(runs, results, v, grid)
     df = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
     df.attrs["notes"] = notes
+    for (name, objective), done_runs in trajs.items():
+        _save_trajectories(out / "trajectories" / f"{name}_{objective}.npz", done_runs)
     df.to_csv(out / "results.csv", index=False)
     leaderboard(df).to_csv(out / "leaderboard.csv", index=False)
     (out / "notes.json").write_text(json.dumps(notes, indent=2))
@@ -407,6 +334,104 @@ def evaluate(
 
         write_report(out, df, trajs, notes)
     return df
+
+
+def _on_ray(todo: list[PlannedRun], v: Any, grid: str, workers: int, address: str | None,
+            finished) -> None:  # fmt: skip
+    """The runs as Ray tasks, one core each, ``finished`` called as each comes back."""
+    from agents.ray_runtime import ray_session
+    from agents.sweep_spec import BASE_MEMORY_BYTES, run_memory_bytes
+    from dp_benchmark.grid import load_grid
+    from exms_gym.env_missions import load_demand
+
+    g = load_grid(grid)
+    with ray_session(address, workers) as ray:
+        remote = ray.remote(execute_run)
+        pending = {}
+        for r in todo:
+            mem = BASE_MEMORY_BYTES
+            if r.policy == "dp":
+                n = load_demand(r.mission, v.cfg, None)[1].size
+                mem = run_memory_bytes(g, v.cfg, n, store_policy=False)
+            ref = remote.options(num_cpus=1, memory=mem, max_retries=1).remote(r, v.cfg, grid, 1)
+            pending[ref] = r
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    finished(pending.pop(ref), ray.get(ref))
+        finally:
+            for ref in pending:
+                ray.cancel(ref)
+
+
+def _cells(runs: list[PlannedRun]) -> dict[tuple[str, str], list[PlannedRun]]:
+    cells: dict[tuple[str, str], list[PlannedRun]] = {}
+    for r in runs:
+        cells.setdefault((r.name, r.objective), []).append(r)
+    return cells
+
+
+def _cell_rows(cell: list[PlannedRun], results: dict[str, RunResult], v: Any, grid: str,
+               notes: dict[str, Any] | None = None) -> list[tuple[PlannedRun, dict, Trajectory]]:  # fmt: skip
+    """The rows of one mission and objective from the runs done so far, the DP's first;
+    its failures go into ``notes``."""
+    from agents.reference_errors import reference_error
+
+    name, objective = cell[0].name, cell[0].objective
+    notes = {} if notes is None else notes
+    dp = results.get(cell[0].key) if cell[0].policy == "dp" else None
+    dp_j = dp.corrected if dp is not None and dp.status == "ok" else None
+    if dp is not None and dp.status == "dp_failed":
+        notes.setdefault("dp_failed", {})[f"{name}/{objective}"] = dp.error
+    ref_err = reference_error(name, objective, v.digest, grid)
+    out = []
+    for r in cell:
+        res = results.get(r.key)
+        if res is None:
+            continue
+        if res.status == "failed":
+            notes.setdefault("failed", {})[f"{name}/{objective}/{r.policy}"] = res.error
+        if res.status != "ok" or res.trajectory is None:
+            continue
+        tr = res.trajectory
+        out.append((r, result_row(tr, res.corrected, dp_j, ref_err, online=res.online), tr))
+        if res.tuned:
+            notes.setdefault("tuned", {})[f"{name}/{objective}/{tr.policy}"] = res.tuned
+    return out
+
+
+def _assemble(runs: list[PlannedRun], results: dict[str, RunResult], v: Any, grid: str):
+    """The rows, notes and trajectories of the runs, in the order of ``runs``."""
+    rows: list[dict] = []
+    notes: dict[str, Any] = {"grid": grid, "tuned": {}, **v.record()}
+    trajs: dict[tuple[str, str], list[Trajectory]] = {}
+    for cell in _cells(runs).values():
+        done_rows = _cell_rows(cell, results, v, grid, notes)
+        rows += [row for _, row, _ in done_rows]
+        if done_rows:
+            trajs[(cell[0].name, cell[0].objective)] = [tr for _, _, tr in done_rows]
+    for row in rows:
+        row.update(v.record())
+    return rows, notes, trajs
+
+
+def _show(runs: list[PlannedRun], results: dict[str, RunResult], shown: set[str], v: Any,
+          grid: str) -> None:  # fmt: skip
+    """Print the runs that have ended and not been shown, once their DP reference (the
+    gap's base) is in."""
+    for cell in _cells(runs).values():
+        if cell[0].policy == "dp" and cell[0].key not in results:
+            continue
+        new = {r.key for r in cell if r.key in results and r.key not in shown}
+        shown.update(new)
+        dp = results.get(cell[0].key)
+        if cell[0].key in new and dp is not None and dp.status == "dp_failed":
+            print(f"{cell[0].name:>20} {cell[0].objective:>18}              dp: failed: "
+                  f"{dp.error}")  # fmt: skip
+        for r, row, _ in _cell_rows(cell, results, v, grid):
+            if r.key in new and r.policy != "dp":
+                print(_progress_line(row))
 
 
 def _progress_line(r: dict[str, Any]) -> str:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -321,13 +322,23 @@ def _mission_figure(csv: Path, name: str, folder: Path, cfg: Any) -> dict[str, f
     return {k: v for k, v in stats.items() if k != "name" and v is not None}
 
 
+def _workers() -> int:
+    """The evaluation's runs at once: this machine's cores where Ray is installed, else 1."""
+    import importlib.util
+    import os
+
+    return (os.cpu_count() or 1) if importlib.util.find_spec("ray") is not None else 1
+
+
 def _evaluate(out, vehicle, cfg, grid, missions, mission_files, horizon_s, retrain,
               log) -> pd.DataFrame:  # fmt: skip
-    """The online policies on every mission and objective against the DP optimum.
+    """The online policies on every mission and objective against the DP optimum, as
+    many runs at once as the machine has cores (as Ray tasks, where Ray is installed).
 
     With ``retrain`` the PPO and SAC policies are trained anew (into ``policies/``) with the
     shipped hyperparameters and evaluated in place of the shipped ones."""
     from agents.evaluate import BUILTIN_POLICIES, evaluate
+    from agents.ray_runtime import ray_session
     from agents.reports.leaderboard import leaderboard
 
     folder = out / "evaluate"
@@ -351,22 +362,26 @@ def _evaluate(out, vehicle, cfg, grid, missions, mission_files, horizon_s, retra
                 )
         policies = [p for p in policies if p not in ("ppo", "sac")]
     rows = []
-    for obj in OBJECTIVES:
-        chosen = policies + (
-            [str(out / "policies" / f"{a}-{obj}") for a in ("ppo", "sac")] if retrain else []
-        )
-        rows.append(
-            evaluate(
-                chosen,
-                [str(mission_files[m]) for m in missions],
-                [obj],
-                folder / obj,
-                grid=grid,
-                progress=False,
-                overwrite=True,  # this part is made again: what an earlier try left goes
-                vehicle=vehicle,
-            )  # fmt: skip
-        )
+    workers = _workers()
+    with ray_session(None, workers) if workers > 1 else nullcontext():
+        for obj in OBJECTIVES:
+            chosen = policies + (
+                [str(out / "policies" / f"{a}-{obj}") for a in ("ppo", "sac")] if retrain else []
+            )
+            rows.append(
+                evaluate(
+                    chosen,
+                    [str(mission_files[m]) for m in missions],
+                    [obj],
+                    folder / obj,
+                    grid=grid,
+                    progress=False,
+                    overwrite=True,  # what an earlier try of other inputs left goes;
+                    resume=True,  # the runs of an interrupted one of the same are kept
+                    workers=workers,
+                    vehicle=vehicle,
+                )  # fmt: skip
+            )
     df = pd.concat(rows, ignore_index=True)
     df.to_csv(folder / "results.csv", index=False)
     leaderboard(df).to_csv(folder / "leaderboard.csv", index=False)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Mapping
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -102,22 +103,15 @@ def run_study(
     skips the runs done. The genset maps of each variant are built here once, before its
     runs, so that the workers read them from the cache.
     """
-    from agents.sweep import import_ray, run_sweep
+    from agents.ray_runtime import ray_session
+    from agents.sweep import run_sweep
 
     out = Path(out)
     runs = out / "runs"
     variants = expand_study(study, base)
     todo = _missing(study, variants, runs)
     t0 = time.perf_counter()
-    ray = None
-    if todo and not in_process:
-        ray = import_ray()
-        if not ray.is_initialized():
-            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
-                     object_store_memory=512 * 2**20)  # fmt: skip
-        else:
-            ray = None  # someone else's Ray: left running
-    try:
+    with ray_session(None, num_cpus) if todo and not in_process else nullcontext():
         for v in variants:
             if v not in todo:
                 log(f"{v.name}: done, skipped")
@@ -128,9 +122,6 @@ def run_study(
             failed = int((df["status"] != "ok").sum())
             log(f"{v.name}: {len(df)} runs ({failed} refused or failed) in "
                 f"{time.perf_counter() - t:.0f} s")  # fmt: skip
-    finally:
-        if ray is not None:
-            ray.shutdown()
     if todo:
         log(f"{len(todo)} variants run in {time.perf_counter() - t0:.0f} s")
     table = results_table(runs)

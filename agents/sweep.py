@@ -33,6 +33,7 @@ from typing import Any
 
 import pandas as pd
 
+from agents.ray_runtime import INSTALL_HINT, import_ray, ray_session
 from agents.sweep_spec import Run, SweepError, SweepSpec, expand, load_spec, parse_spec
 from agents.sweep_tasks import DP_METRICS, EVALUATE_METRICS, RUN_COLUMNS, execute_run
 from exms_gym.cache import atomic_write
@@ -40,22 +41,9 @@ from exms_gym.cache import atomic_write
 __all__ = ["INSTALL_HINT", "ResultsTable", "SweepError", "SweepSpec", "expand", "import_ray",
            "load_spec", "parse_spec", "run_sweep"]  # fmt: skip
 
-INSTALL_HINT = 'Ray is not installed; install it with: pip install "exms[sweep]"'
 INPUT_COLUMNS = ("kind", "mission", "cycle", "objective", "aux_kw", "grid", "costs",
                  "horizon_s", "policy", "vehicle", "vehicle_digest")  # fmt: skip
 METRIC_COLUMNS = tuple(dict.fromkeys(DP_METRICS + EVALUATE_METRICS))
-# a local Ray's object store: the tasks' payloads and records are small (a mission's
-# arrays, a row), and what Ray keeps for its store it does not give the tasks' memory
-LOCAL_OBJECT_STORE_BYTES = 512 * 2**20
-
-
-def import_ray():
-    """The ``ray`` module, or a :class:`SweepError` that says how to install it."""
-    try:
-        import ray
-    except ImportError:
-        raise SweepError(INSTALL_HINT) from None
-    return ray
 
 
 def _cell(v: Any) -> str:
@@ -257,22 +245,8 @@ def run_sweep(
                     done(run, execute_run({**run.payload, "num_cpus": None}))
                     advance()
             else:
-                ray = import_ray()
-                started = not ray.is_initialized()
-                if started and address is None:
-                    ray.init(
-                        num_cpus=num_cpus or os.cpu_count(),
-                        include_dashboard=False,
-                        log_to_driver=False,
-                        object_store_memory=LOCAL_OBJECT_STORE_BYTES,
-                    )
-                elif started:
-                    ray.init(address=address, log_to_driver=False)
-                try:
+                with ray_session(address, num_cpus) as ray:
                     _on_ray(ray, todo, spec, done, advance)
-                finally:
-                    if started:
-                        ray.shutdown()
     df = table.frame([r.key for r in runs])
     return _gap_to_dp(df, spec) if spec.kind == "evaluate" and "dp" in spec.policies else df
 

@@ -188,7 +188,7 @@ def _refused_at(
 
 def _check(spec: SweepSpec, file: str, base: Path) -> SweepSpec:
     """The checks that need the project: names, files, grids, overrides, policies."""
-    from agents.evaluate import BUILTIN_POLICIES
+    from agents.evaluate_runs import BUILTIN_POLICIES
     from dp_benchmark.grid import load_grid
     from exms_gym.config import with_overrides
     from exms_gym.missions import list_missions

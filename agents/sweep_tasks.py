@@ -24,6 +24,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from agents.evaluate_runs import powertrain_for
+
 __all__ = ["DP_METRICS", "EVALUATE_METRICS", "RUN_COLUMNS", "TRAJECTORY_COLUMNS", "execute_run"]
 
 DP_METRICS = (
@@ -35,20 +37,6 @@ EVALUATE_METRICS = ("objective_value_soc_corrected", "infeasible_steps")
 RUN_COLUMNS = ("status", "error", "wall_time_s", "hostname", "node_id", "pid", "finished_at")
 #: the columns of a dp run's trajectory kept by a sweep with ``trajectories: true``
 TRAJECTORY_COLUMNS = ("t_s", "p_gen_w", "p_batt_w", "soc", "t_gen_c", "speed_eng_rpm")
-
-_POWERTRAINS: dict[tuple, Any] = {}
-
-
-def _powertrain(cfg, objective: str, costs: str):
-    """One powertrain per (vehicle, objective, costs) in a worker, reused by its runs."""
-    from exms_gym.powertrain import Powertrain
-
-    key = (cfg.digest(), objective, costs)
-    if key not in _POWERTRAINS:
-        if len(_POWERTRAINS) >= 8:
-            _POWERTRAINS.pop(next(iter(_POWERTRAINS)))
-        _POWERTRAINS[key] = Powertrain(cfg, objective=objective, costs=costs)
-    return _POWERTRAINS[key]
 
 
 def _mission(m: dict[str, Any]):
@@ -65,7 +53,7 @@ def _dp(p: dict[str, Any]) -> dict[str, Any]:
     from dp_benchmark.solver import solve
     from exms_gym.demand import compute_demand
 
-    pt = _powertrain(p["cfg"], p["objective"], p["costs"])
+    pt = powertrain_for(p["cfg"], p["objective"], p["costs"])
     demand = compute_demand(_mission(p["mission"]), pt.cfg)
     sol = solve(PowertrainStageModel(pt, demand.p_req_w, demand.dt_s), p["grid"])
     traj = simulate(pt, demand, sol)
@@ -82,7 +70,8 @@ def _evaluate(p: dict[str, Any], folder: Path) -> dict[str, Any]:
     import pandas as pd
     import yaml
 
-    from agents.evaluate import dp_reference, make_policy, result_row
+    from agents.evaluate import result_row
+    from agents.evaluate_runs import dp_reference, make_policy
     from agents.policies.rollout import make_env, simulate
     from exms_gym.soc_correction import SocCorrection
 
@@ -90,7 +79,7 @@ def _evaluate(p: dict[str, Any], folder: Path) -> dict[str, Any]:
     path = folder / f"{m['name']}.csv"
     cols = ("time_s", "speed_mps", "grade", "aux_power_w")
     pd.DataFrame({c: m[c] for c in cols}).to_csv(path, index=False)
-    pt = _powertrain(p["cfg"], p["objective"], p["costs"])
+    pt = powertrain_for(p["cfg"], p["objective"], p["costs"])
     mission = str(path)
     if p["policy"] == "dp":
         grid_file = folder / f"{p['grid'].name}.yaml"

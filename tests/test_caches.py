@@ -210,7 +210,7 @@ def test_a_damaged_dp_reference_is_solved_again(how, short, tmp_path, monkeypatc
     from agents.evaluate import dp_reference
     from exms_gym.powertrain import Powertrain
 
-    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: tmp_path)
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: tmp_path)
     pt = Powertrain(objective="fuel")
     args = (pt, str(short / "short.csv"), str(short / "grid.yaml"))
     first = dp_reference(*args)

@@ -23,7 +23,7 @@ def setup(tmp_path_factory):
 
 
 def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
-    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: setup / "cache" / "dp")
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: setup / "cache" / "dp")
     out = setup / "out"
     df = evaluate(["dp", "power_follower", "aecms"], [str(setup / "short.csv")], ["fuel"], out,
                   grid=str(setup / "grid.yaml"), progress=False)  # fmt: skip
@@ -122,7 +122,7 @@ def test_each_run_reports_its_charge_its_time_and_its_reference(setup, monkeypat
     from exms_gym.config import load_vehicle_config
     from exms_gym.maps import model_version
 
-    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: setup / "cache" / "dp")
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: setup / "cache" / "dp")
     grid = str(setup / "grid.yaml")  # the grid the stored error was measured on
     stored = tmp_path / "reference_error.json"
     stored.write_text(json.dumps({
@@ -162,7 +162,7 @@ def test_a_run_that_drifts_from_its_charge_is_flagged(setup, tmp_path, monkeypat
 
 
 def test_a_users_own_policy_runs_beside_the_shipped_ones(setup, tmp_path, monkeypatch):
-    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: setup / "cache" / "dp")
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: setup / "cache" / "dp")
     (tmp_path / "mine.py").write_text(USER_POLICIES)
     file = str(tmp_path / "mine.py")
     df = evaluate(["dp", f"{file}:soc_keeper", f"{file}:Halfway"], [str(setup / "short.csv")],

@@ -284,7 +284,7 @@ def test_the_shipped_settings_load_with_a_source_each():
 def test_evaluate_runs_both_and_names_the_offline_bound(folder, monkeypatch):
     from agents.evaluate import evaluate
 
-    monkeypatch.setattr("agents.evaluate._cache_dir", lambda: folder / "cache" / "dp")
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: folder / "cache" / "dp")
     df = evaluate(["dp", "mpc", "mpc_dp"], [str(folder / "short.csv")],
                   ["fuel", "fuel=1,heat_exergy=0.5"], folder / "eval", figures=False,
                   progress=False)  # fmt: skip

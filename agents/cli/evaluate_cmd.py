@@ -50,22 +50,49 @@ def evaluate(
         str, typer.Option("--grid", help="DP reference grid: reference | quick | paper | FILE.")
     ] = "reference",
     overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
+        bool,
+        typer.Option(
+            "--overwrite",
+            help="Start over: empty a non-empty --out folder first (else a rerun of the "
+            "same evaluation resumes, and a folder holding anything else is refused).",
+        ),
     ] = False,
+    workers: Annotated[
+        int,
+        typer.Option(
+            "--workers",
+            help="Runs at once, as Ray tasks on this machine (1: one after another, without Ray).",
+        ),
+    ] = 1,
+    address: Annotated[
+        str | None,
+        typer.Option(
+            "--address",
+            help="Ray cluster to run on: auto | HOST:6379 | ray://HOST:10001 (files given "
+            "by path must be found on every node).",
+        ),
+    ] = None,
     vehicle: Annotated[str | None, typer.Option("--vehicle", help=VEHICLE_HELP)] = None,
 ) -> None:
     """Write results.csv, figures per mission and objective, and report.html.
 
-    Every input is checked before the first run. Where the DP finds its reference
-    infeasible, the other policies' results are written without gaps and the command
-    ends with an error that says which (exit code 2)."""
+    Every input is checked before the first run. Each run is kept in --out as it ends,
+    and the same command run again resumes where it stopped. Where the DP finds its
+    reference infeasible, the other policies' results are written without gaps and the
+    command ends with an error that says which (exit code 2)."""
     from agents.evaluate import evaluate as run
 
     mission_list = [str(cycle)] if cycle is not None else _split(missions)
     options = {"missions": "--cycle"} if cycle is not None else None
-    with refusing(options):
-        df = run(_split(policies), mission_list, _objectives(objectives), out, grid=grid,
-                 overwrite=overwrite, vehicle=vehicle)  # fmt: skip
+    try:
+        with refusing(options):
+            df = run(_split(policies), mission_list, _objectives(objectives), out, grid=grid,
+                     overwrite=overwrite, resume=not overwrite, workers=workers,
+                     address=address, vehicle=vehicle)  # fmt: skip
+    except KeyboardInterrupt:  # the runs that ended are on disk
+        typer.echo(f"interrupted; the runs that ended are kept in {out}: run the same command "
+                   "again to resume", err=True)  # fmt: skip
+        raise typer.Exit(130) from None
     typer.echo(f"{len(df)} runs; results in {out / 'results.csv'}, report {out / 'report.html'}")
     failed = df.attrs.get("notes", {}).get("dp_failed", {})
     if failed:

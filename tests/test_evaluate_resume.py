@@ -1,0 +1,156 @@
+"""An evaluation keeps each run as it ends, resumes after an interruption, refuses a folder
+of other inputs, and gives the same results on Ray as in one process."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import agents.evaluate as ev
+from agents.evaluate import evaluate
+from agents.inputs import InputError
+
+POLICIES = ["dp", "power_follower", "thermostat"]
+TIMES = ("wall_time_s", "ms_per_step")
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("resume")
+    t = np.arange(121.0)
+    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
+    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
+        folder / "short.csv", index=False
+    )
+    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
+    return folder
+
+
+def _run(setup, out, policies=POLICIES, **kw):
+    return evaluate(policies, [str(setup / "short.csv")], ["fuel", "heat_exergy"], out,
+                    grid=str(setup / "grid.yaml"), progress=False, figures=False, **kw)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def whole(setup):
+    """An evaluation run through without a stop."""
+    return _run(setup, setup / "whole")
+
+
+def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    pd.testing.assert_frame_equal(a.drop(columns=list(TIMES)), b.drop(columns=list(TIMES)))
+
+
+def _counting(monkeypatch, stop_at: int | None = None) -> list[str]:
+    """Count the runs made (their policy names); raise an interrupt at run ``stop_at``."""
+    calls: list[str] = []
+    real = ev.execute_run
+
+    def counted(run, *args, **kwargs):
+        calls.append(f"{run.objective}/{run.policy}")
+        if stop_at is not None and len(calls) == stop_at:
+            raise KeyboardInterrupt
+        return real(run, *args, **kwargs)
+
+    monkeypatch.setattr(ev, "execute_run", counted)
+    return calls
+
+
+def test_an_interrupted_evaluation_resumes_without_running_again(setup, whole, monkeypatch):
+    out = setup / "cut"
+    calls = _counting(monkeypatch, stop_at=4)
+    with pytest.raises(KeyboardInterrupt):
+        _run(setup, out)
+    assert len(list((out / "runs").glob("*.npz"))) == 3 and not (out / "results.csv").exists()
+    calls.clear()
+    df = _run(setup, out)
+    # the three runs that ended are read back; the other three are made
+    assert calls == ["heat_exergy/dp", "heat_exergy/power_follower", "heat_exergy/thermostat"]
+    _same(df, whole)
+    assert list(pd.read_csv(out / "results.csv").policy) == list(whole.policy)
+    calls.clear()
+    _same(_run(setup, out), whole)  # done: nothing is run again
+    assert calls == []
+
+
+def test_a_damaged_run_file_is_run_again(setup, whole, monkeypatch, caplog):
+    out = setup / "damaged"
+    _run(setup, out)
+    files = sorted((out / "runs").glob("*.npz"))
+    assert len(files) == 6
+    files[0].write_bytes(files[0].read_bytes()[:100])  # cut short
+    calls = _counting(monkeypatch)
+    _same(_run(setup, out), whole)
+    assert len(calls) == 1 and "damaged evaluation run" in caplog.text
+
+
+def test_a_folder_of_other_inputs_is_refused_and_overwrite_starts_over(setup, tmp_path):
+    out = tmp_path / "E"
+    _run(setup, out, policies=["thermostat"])
+    with pytest.raises(InputError, match="holds no evaluation of these inputs") as err:
+        _run(setup, out, policies=["power_follower"])
+    assert err.value.argument == "out"
+    # an edited mission is another evaluation too
+    edited = tmp_path / "short.csv"
+    df = pd.read_csv(setup / "short.csv")
+    df.loc[60, "speed_mps"] += 0.5
+    df.to_csv(edited, index=False)
+    with pytest.raises(InputError, match="holds no evaluation"):
+        evaluate(["thermostat"], [str(edited)], ["fuel", "heat_exergy"], out,
+                 grid=str(setup / "grid.yaml"), progress=False, figures=False)  # fmt: skip
+    again = _run(setup, out, policies=["power_follower"], overwrite=True, resume=False)
+    assert set(again.policy) == {"power_follower"}
+    assert len(list((out / "runs").glob("*.npz"))) == 2
+    record = json.loads((out / "evaluation.json").read_text())
+    assert record["policies"] == ["power_follower"]
+
+
+def test_two_missions_of_one_name_are_refused(setup, tmp_path):
+    other = tmp_path / "short.csv"
+    other.write_text((setup / "short.csv").read_text())
+    with pytest.raises(InputError, match="both named 'short'") as err:
+        evaluate(["thermostat"], [str(setup / "short.csv"), str(other)], ["fuel"],
+                 tmp_path / "out", grid=str(setup / "grid.yaml"), progress=False)  # fmt: skip
+    assert err.value.argument == "missions"
+
+
+@pytest.mark.parametrize("workers", [0, 1.5, True])
+def test_a_bad_number_of_workers_is_refused(setup, tmp_path, workers):
+    with pytest.raises(InputError, match="whole number >= 1") as err:
+        _run(setup, tmp_path / "w", workers=workers)
+    assert err.value.argument == "workers" and not (tmp_path / "w").exists()
+
+
+def test_runs_on_ray_give_the_results_of_one_process(setup, whole):
+    import os
+
+    out = setup / "ray"
+    df = _run(setup, out, workers=2)
+    _same(df, whole)
+    pids = set()
+    for f in (out / "runs").glob("*.npz"):
+        with np.load(f) as z:
+            pids.add(json.loads(str(z["record"]))["ran_on"]["pid"])
+    assert os.getpid() not in pids and len(pids) >= 1
+
+
+def test_the_command_resumes_into_its_own_folder(setup, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from agents.cli import app
+
+    out = tmp_path / "cli"
+    args = ["evaluate", "--cycle", str(setup / "short.csv"), "--objectives", "fuel",
+            "--policies", "thermostat,power_follower", "--grid", str(setup / "grid.yaml"),
+            "--out", str(out)]  # fmt: skip
+    calls = _counting(monkeypatch, stop_at=2)
+    cut = CliRunner().invoke(app, args)
+    assert cut.exit_code == 130 and "run the same command again to resume" in cut.stderr
+    calls.clear()
+    done = CliRunner().invoke(app, args)
+    assert done.exit_code == 0, done.output
+    assert calls == ["fuel/power_follower"]
+    assert list(pd.read_csv(out / "results.csv").policy) == ["thermostat", "power_follower"]
