@@ -338,7 +338,8 @@ def evaluate(
 
 def _on_ray(todo: list[PlannedRun], v: Any, grid: str, workers: int, address: str | None,
             finished) -> None:  # fmt: skip
-    """The runs as Ray tasks, one core each, ``finished`` called as each comes back."""
+    """The runs as Ray tasks, one core each, spread over the nodes, ``finished`` called as
+    each comes back."""
     from agents.ray_runtime import ray_session
     from agents.sweep_spec import BASE_MEMORY_BYTES, run_memory_bytes
     from dp_benchmark.grid import load_grid
@@ -353,7 +354,8 @@ def _on_ray(todo: list[PlannedRun], v: Any, grid: str, workers: int, address: st
             if r.policy == "dp":
                 n = load_demand(r.mission, v.cfg, None)[1].size
                 mem = run_memory_bytes(g, v.cfg, n, store_policy=False)
-            ref = remote.options(num_cpus=1, memory=mem, max_retries=1).remote(r, v.cfg, grid, 1)
+            opts = {"num_cpus": 1, "memory": mem, "max_retries": 1, "scheduling_strategy": "SPREAD"}
+            ref = remote.options(**opts).remote(r, v.cfg, grid, 1)
             pending[ref] = r
         try:
             while pending:

@@ -72,7 +72,7 @@ class RunResult:
     tuned: dict[str, Any] = field(default_factory=dict)
     error: str = ""
     fatal: bool = False
-    ran_on: dict[str, Any] = field(default_factory=dict)  # hostname and pid
+    ran_on: dict[str, Any] = field(default_factory=dict)  # hostname, pid, Ray node
 
 
 def _cache_dir() -> Path:
@@ -245,8 +245,18 @@ def execute_run(run: PlannedRun, cfg: Any, grid: str, threads: int | None = None
     A policy that cannot run (:class:`PolicyError`) and a DP that finds the problem
     infeasible (``ValueError``) are returned as such; anything else raises."""
     res = _execute(run, cfg, grid, threads, powertrains)
-    res.ran_on = {"hostname": socket.gethostname(), "pid": os.getpid()}
+    res.ran_on = {"hostname": socket.gethostname(), "pid": os.getpid(), "node_id": _node_id()}
     return res
+
+
+def _node_id() -> str:
+    """The Ray node this process runs on ('' outside Ray)."""
+    import sys
+
+    ray = sys.modules.get("ray")  # a Ray worker has it imported; no import here otherwise
+    if ray is None or not ray.is_initialized():
+        return ""
+    return str(ray.get_runtime_context().get_node_id())
 
 
 def _execute(run: PlannedRun, cfg: Any, grid: str, threads: int | None,

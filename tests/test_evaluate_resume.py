@@ -154,3 +154,25 @@ def test_the_command_resumes_into_its_own_folder(setup, tmp_path, monkeypatch):
     assert done.exit_code == 0, done.output
     assert calls == ["fuel/power_follower"]
     assert list(pd.read_csv(out / "results.csv").policy) == ["thermostat", "power_follower"]
+
+
+def test_runs_spread_over_both_nodes_of_a_cluster(setup, whole):
+    import ray
+    from ray.cluster_utils import Cluster
+
+    ray.shutdown()
+    cluster = Cluster(initialize_head=True,
+                      head_node_args={"num_cpus": 1, "include_dashboard": False})  # fmt: skip
+    try:
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        out = setup / "cluster"
+        _same(_run(setup, out, address=cluster.address), whole)
+        nodes = set()
+        for f in (out / "runs").glob("*.npz"):
+            with np.load(f) as z:
+                nodes.add(json.loads(str(z["record"]))["ran_on"]["node_id"])
+        assert len(nodes) == 2 and "" not in nodes
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
