@@ -169,7 +169,7 @@ def solve_mission(
     out: str | Path, *, mission: str | None = None, cycle: str | Path | None = None,
     aux_kw: float | None = None, objective: str = "fuel", grid: str = "quick",
     costs: str = "poly", progress: bool = True, overwrite: bool = False,
-    resume: bool = True, backend: str = "lanes", device: str = "cpu", dtype: str = "float32",
+    resume: bool = True, backend: str = "auto", device: str = "cpu", dtype: str = "float32",
     vehicle: Any = None,
 ) -> dict[str, Any]:  # fmt: skip
     """Solve one problem (see :func:`build_problem`) on ``grid`` and write its
@@ -212,7 +212,7 @@ def solve_problem_file(
     overwrite: bool = False,
     resume: bool = True,
     *,
-    backend: str = "lanes",
+    backend: str = "auto",
     device: str = "cpu",
     dtype: str = "float32",
 ) -> dict:

@@ -15,6 +15,8 @@ and is bridged by the chord between its ends. The figure says so.
 
 from __future__ import annotations
 
+import json
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +60,7 @@ def pareto_front(
     pair: tuple[str, str] = ("fuel", "heat_exergy"), points: int = 11, grid: str = "quick",
     costs: str = "poly", aux_kw: float | None = None, progress: bool = False,
     named: dict[str, dict[str, Any]] | None = None, overwrite: bool = False, log=print,
-    vehicle: Any = None,
+    vehicle: Any = None, resume: bool = True,
 ) -> pd.DataFrame:  # fmt: skip
     """Solve the front of ``vehicle`` (a profile name, a vehicle file or a ``Vehicle``;
     default ``m_atv``) and write ``front.csv`` and ``front.png`` into ``out``.
@@ -66,48 +68,69 @@ def pareto_front(
     ``named`` may hold the summaries of the named objectives already solved on the same
     mission, grid, costs and vehicle (``exms reproduce`` has them): their points are taken from
     there instead of solved again; the strategy outside the pair is solved too, so that all
-    three are marked in the figure. The inputs and ``out`` (empty, unless ``overwrite``)
-    are checked before any solve.
+    three are marked in the figure. The inputs and ``out`` are checked before any solve.
+
+    Each point solved is written to ``out/points/`` at once, and each solve's backward
+    pass is checkpointed (:func:`agents.dp_runs.checkpointing`). With ``resume``, a folder
+    that holds a front of the same inputs (``pareto.json``: the mission's demand, the
+    pair, the points, the grid, the costs, the vehicle, the model and solver sources) is
+    kept and only its missing points are solved, an interrupted solve from its
+    checkpoint; any other non-empty folder is emptied first with ``overwrite``, else
+    refused.
 
     Raises:
         ValueError: a bad pair, count, mission, grid or output folder (an
             :class:`~agents.inputs.InputError` names the argument).
     """
     from agents.dp_runs import build_problem
-    from agents.inputs import check_out_dir, checked, checked_vehicle, prepare_out_dir
+    from agents.inputs import check_out_dir, checked, checked_vehicle, resume_dir
     from agents.reports.pareto import front_figure
-    from dp_benchmark.diagnostics import InfeasibleProblemError
+    from agents.stamps import stamp
     from dp_benchmark.grid import load_grid
-    from dp_benchmark.solver import solve
+    from exms_gym.cache import atomic_write, load_or_none
+    from exms_gym.digest import digest
 
     v = checked_vehicle(vehicle)
-
-    def solved(objective: str) -> dict[str, Any]:
-        p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
-                          costs=costs, vehicle=v)  # fmt: skip
-        sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False)
-        return p.results(sol)[1]
-
     with checked("pair"):
         weights = front_weights(pair, points)
-    check_out_dir(out, overwrite=overwrite)
+    check_out_dir(out, overwrite=True)  # a file, or a folder that cannot be written
     with checked("grid"):
-        load_grid(grid)
+        g = load_grid(grid)
     # checks them
-    build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, costs=costs, vehicle=v)
-    out = prepare_out_dir(out, overwrite=overwrite)
+    p0 = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, costs=costs, vehicle=v)
+    name = mission if mission is not None else Path(str(cycle)).stem
+    value = stamp(v.digest, part="pareto", mission=name, pair=list(pair), points=points,
+                  demand=digest(np.asarray(p0.demand.p_req_w)), grid=repr(g), costs=costs,
+                  aux_kw=aux_kw)  # fmt: skip
+    record = Path(out) / "pareto.json"
+    ours = resume and load_or_none(record, _read_stamp, "front record") == value
+    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours,
+                     holds="is not empty and holds no front of these inputs to resume")  # fmt: skip
+    inputs = {"stamp": value, "mission": name, "pair": list(pair), "points": points,
+              "grid": grid, "costs": costs, "aux_kw": aux_kw, **v.record()}  # fmt: skip
+    atomic_write(record, lambda f: f.write_text(json.dumps(inputs, indent=2)))
+
+    def point(objective: str) -> dict[str, Any]:
+        """The point's summary (``error`` where the DP refused it), solved or read back."""
+        file = out / "points" / f"{digest(objective, length=16)}.json"
+        hit = load_or_none(file, partial(_read_point, objective=objective), "front point",
+                           "solving it again")  # fmt: skip
+        if hit is None:
+            hit = _solve_point(mission, cycle, aux_kw, objective, costs, v, grid, progress)
+            text = json.dumps({"point": objective, "summary": hit}, indent=2)
+            atomic_write(file, lambda f: f.write_text(text))
+        return hit
+
     named = dict(named or {})
     rows = []
-    name = mission if mission is not None else Path(str(cycle)).stem
     for wa, wb, objective in weights:
         row: dict[str, Any] = {"mission": name, "objective": objective, "w_first": wa,
                                "w_second": wb, "error": "", **v.record()}  # fmt: skip
         summ = named.get(objective)
         if summ is None:
-            try:
-                summ = solved(objective)
-            except InfeasibleProblemError as err:
-                row["error"] = f"infeasible: {err.reason} at stage {err.stage}"
+            summ = point(objective)
+            if summ.get("error"):
+                row["error"] = summ["error"]
                 log(f"{objective}: {row['error']}")
                 rows.append(row)
                 continue
@@ -121,11 +144,47 @@ def pareto_front(
     for objective in OBJECTIVES:  # the third strategy, to mark it too
         if objective in named:
             continue
-        try:
-            named[objective] = solved(objective)
-        except InfeasibleProblemError as err:
-            log(f"{objective}: not marked, infeasible: {err.reason} at stage {err.stage}")
+        summ = point(objective)
+        if summ.get("error"):
+            log(f"{objective}: not marked, {summ['error']}")
+        else:
+            named[objective] = summ
     df = pd.DataFrame(rows, columns=list(FRONT_COLUMNS)).astype({"error": str})
     df.to_csv(out / "front.csv", index=False)
     front_figure(df, pair, {o: s for o, s in named.items() if o in OBJECTIVES}, out / "front.png")
     return df
+
+
+def _solve_point(mission, cycle, aux_kw, objective: str, costs: str, v: Any, grid: str,
+                 progress: bool) -> dict[str, Any]:  # fmt: skip
+    """One point's DP solve, checkpointed: its summary, or ``{"error": ...}`` where the
+    DP finds the problem infeasible."""
+    from agents.dp_runs import build_problem, checkpointing
+    from dp_benchmark.diagnostics import InfeasibleProblemError
+    from dp_benchmark.grid import load_grid
+    from dp_benchmark.solver import solve
+    from exms_gym.maps import model_version
+
+    p = build_problem(mission=mission, cycle=cycle, aux_kw=aux_kw, objective=objective,
+                      costs=costs, vehicle=v)  # fmt: skip
+    ckpt = checkpointing(True, p.pt.cfg.digest(), model_version(), p.pt.objective, costs,
+                         "pareto")  # fmt: skip
+    try:
+        sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False,
+                    checkpoint=ckpt)  # fmt: skip
+    except InfeasibleProblemError as err:
+        return {"error": f"infeasible: {err.reason} at stage {err.stage}"}
+    return dict(p.results(sol)[1])
+
+
+def _read_stamp(file: Path) -> str:
+    return str(json.loads(file.read_text())["stamp"])
+
+
+def _read_point(file: Path, objective: str) -> dict[str, Any]:
+    from exms_gym.cache import CacheDamaged
+
+    held = json.loads(file.read_text())
+    if held.get("point") != objective:
+        raise CacheDamaged(f"the file holds the point {held.get('point')!r}, not {objective!r}")
+    return dict(held["summary"])

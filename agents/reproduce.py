@@ -304,7 +304,7 @@ def _fronts(out, vehicle, cfg, grid, missions, mission_files, horizon_s, summari
                 t = time.perf_counter()
                 pareto_front(folder, cycle=str(mission_files[name]), pair=pair,
                              points=FRONT_POINTS, grid=grid, named=named, overwrite=True,
-                             log=lambda _: None, vehicle=vehicle)  # fmt: skip
+                             resume=True, log=lambda _: None, vehicle=vehicle)  # fmt: skip
                 mark(folder, stamp)
                 log(f"pareto {name} {pair[0]}-{pair[1]}: {time.perf_counter() - t:.0f} s")
             fronts[(name, *pair)] = pd.read_csv(folder / "front.csv")
