@@ -274,8 +274,9 @@ def evaluate(
     by path, must be found at the same path.
 
     Raises:
-        InputError: a bad input (:func:`check_inputs`, ``workers``), two missions of one
-            name, or ``out`` is a file, cannot be written, or holds something else.
+        InputError: a bad input (:func:`check_inputs`, ``workers``, an ``address`` at
+            which no cluster answers), two missions of one name, or ``out`` is a file,
+            cannot be written, or holds something else.
         PolicyError: a model or policy file the user named, or a shipped RL model, that
             cannot run (the runs done so far are kept for a rerun).
     """
@@ -289,6 +290,11 @@ def evaluate(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError("workers", f"the number of workers must be a whole number >= 1, "
                          f"got {workers!r}")  # fmt: skip
+    if address is not None:
+        from agents.ray_runtime import check_reachable
+
+        with checked("address"):
+            check_reachable(address)
     objectives = [check_objective(o) for o in objectives]
     runs, value = _plan(policies, missions, objectives, v, grid)
     record = Path(out) / "evaluation.json"

@@ -176,3 +176,24 @@ def test_runs_spread_over_both_nodes_of_a_cluster(setup, whole):
     finally:
         ray.shutdown()
         cluster.shutdown()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]  # closed on leaving: nothing listens there
+
+
+@pytest.mark.parametrize(
+    ("address", "match"),
+    [("127.0.0.1:{port}", "no Ray cluster answers at '127.0.0.1:"),
+     ("ray://127.0.0.1:{port}", "no Ray cluster answers at 'ray://127.0.0.1:"),
+     ("nonsense", "is not auto, HOST:PORT or ray://HOST:PORT")],
+)  # fmt: skip
+def test_an_address_where_no_cluster_answers_is_refused_at_once(setup, tmp_path, address, match):
+    # refused before Ray is asked, which would retry for minutes
+    with pytest.raises(InputError, match=match) as err:
+        _run(setup, tmp_path / "a", address=address.format(port=_free_port()))
+    assert err.value.argument == "address" and not (tmp_path / "a").exists()
