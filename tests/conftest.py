@@ -30,6 +30,23 @@ def maps(cfg):
     return load_maps(cfg)
 
 
+@pytest.fixture(scope="module")
+def short_case(tmp_path_factory):
+    """A folder with a 120 s mission (``short.csv``: a ramp to 10 m/s and back, on a
+    rolling grade) and a coarse DP grid (``grid.yaml``), for the evaluation's tests."""
+    import numpy as np
+    import pandas as pd
+
+    folder = tmp_path_factory.mktemp("short")
+    t = np.arange(121.0)
+    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
+    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
+        folder / "short.csv", index=False
+    )
+    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
+    return folder
+
+
 @pytest.fixture(scope="session")
 def html_tables():
     """A reader of the tables of an HTML page: a list of tables, each a list of rows

@@ -193,26 +193,14 @@ def test_maps_of_wrong_shape_fail_their_check(maps):
 
 
 # -- the DP reference of the evaluation ----------------------------------------------------
-@pytest.fixture(scope="module")
-def short(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("dpref")
-    t = np.arange(121.0)
-    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
-    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
-        folder / "short.csv", index=False
-    )
-    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
-    return folder
-
-
 @pytest.mark.parametrize("how", DAMAGE)
-def test_a_damaged_dp_reference_is_solved_again(how, short, tmp_path, monkeypatch, caplog):
+def test_a_damaged_dp_reference_is_solved_again(how, short_case, tmp_path, monkeypatch, caplog):
     from agents.evaluate import dp_reference
     from exms_gym.powertrain import Powertrain
 
     monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: tmp_path)
     pt = Powertrain(objective="fuel")
-    args = (pt, str(short / "short.csv"), str(short / "grid.yaml"))
+    args = (pt, str(short_case / "short.csv"), str(short_case / "grid.yaml"))
     first = dp_reference(*args)
     (file,) = tmp_path.glob("*.npz")
     other = tmp_path / "other.npz"  # an entry of another key

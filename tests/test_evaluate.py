@@ -10,23 +10,11 @@ from agents.evaluate import RESULT_COLUMNS, dp_reference, evaluate, make_policy
 from agents.policies.interface import PolicyError
 
 
-@pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("eval")
-    t = np.arange(121.0)
-    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
-    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
-        folder / "short.csv", index=False
-    )
-    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
-    return folder
-
-
-def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
-    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: setup / "cache" / "dp")
-    out = setup / "out"
-    df = evaluate(["dp", "power_follower", "aecms"], [str(setup / "short.csv")], ["fuel"], out,
-                  grid=str(setup / "grid.yaml"), progress=False)  # fmt: skip
+def test_evaluate_writes_results_figures_and_report(short_case, monkeypatch):
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: short_case / "cache" / "dp")
+    out = short_case / "out"
+    df = evaluate(["dp", "power_follower", "aecms"], [str(short_case / "short.csv")], ["fuel"], out,
+                  grid=str(short_case / "grid.yaml"), progress=False)  # fmt: skip
     assert tuple(df.columns) == RESULT_COLUMNS
     assert set(df.policy) == {"dp", "power_follower", "aecms"}
     dp = df[df.policy == "dp"].iloc[0]
@@ -53,23 +41,23 @@ def test_evaluate_writes_results_figures_and_report(setup, monkeypatch):
     # the DP is cached: the second call does not solve again
     from exms_gym.powertrain import Powertrain
 
-    ref = dp_reference(Powertrain(objective="fuel"), str(setup / "short.csv"),
-                       grid=str(setup / "grid.yaml"))  # fmt: skip
+    ref = dp_reference(Powertrain(objective="fuel"), str(short_case / "short.csv"),
+                       grid=str(short_case / "grid.yaml"))  # fmt: skip
     assert ref.cached
     assert ref.soc_corrected * 1.0 == pytest.approx(dp.objective_value_soc_corrected, rel=1e-12)
     # a changed DP solver source is another key: solved again, to the same optimum
     monkeypatch.setattr("dp_benchmark.source.source_digest", lambda: "another solver")
-    again = dp_reference(Powertrain(objective="fuel"), str(setup / "short.csv"),
-                         grid=str(setup / "grid.yaml"))  # fmt: skip
+    again = dp_reference(Powertrain(objective="fuel"), str(short_case / "short.csv"),
+                         grid=str(short_case / "grid.yaml"))  # fmt: skip
     assert not again.cached
     assert again.soc_corrected == ref.soc_corrected
 
 
-def test_unknown_policy_is_refused(setup):
+def test_unknown_policy_is_refused(short_case):
     from exms_gym.powertrain import Powertrain
 
     with pytest.raises(PolicyError, match="unknown policy"):
-        make_policy("nope", Powertrain(objective="fuel"), str(setup / "short.csv"))
+        make_policy("nope", Powertrain(objective="fuel"), str(short_case / "short.csv"))
 
 
 def test_steps_without_a_feasible_command_are_counted(tmp_path):
@@ -113,7 +101,7 @@ NOT_A_POLICY = 3
 '''
 
 
-def test_each_run_reports_its_charge_its_time_and_its_reference(setup, monkeypatch, tmp_path):
+def test_each_run_reports_its_charge_its_time_and_its_reference(short_case, monkeypatch, tmp_path):
     """SOC deviation and the 0.02 charge-sustaining flag from the run's own SOC, the
     policy's time per step, and the reference grid's stored error where there is one."""
     import json
@@ -122,8 +110,8 @@ def test_each_run_reports_its_charge_its_time_and_its_reference(setup, monkeypat
     from exms_gym.config import load_vehicle_config
     from exms_gym.maps import model_version
 
-    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: setup / "cache" / "dp")
-    grid = str(setup / "grid.yaml")  # the grid the stored error was measured on
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: short_case / "cache" / "dp")
+    grid = str(short_case / "grid.yaml")  # the grid the stored error was measured on
     stored = tmp_path / "reference_error.json"
     stored.write_text(json.dumps({
         "config_digest": load_vehicle_config().digest(), "model_version": model_version(),
@@ -133,7 +121,7 @@ def test_each_run_reports_its_charge_its_time_and_its_reference(setup, monkeypat
     monkeypatch.setattr("agents.reference_errors.REFERENCE_ERRORS", stored)
     lines: list[str] = []
     monkeypatch.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
-    df = evaluate(["dp", "thermostat", "power_follower"], [str(setup / "short.csv")], ["fuel"],
+    df = evaluate(["dp", "thermostat", "power_follower"], [str(short_case / "short.csv")], ["fuel"],
                   tmp_path / "out", grid=grid, figures=False)  # fmt: skip
     np.testing.assert_allclose(df.soc_deviation, df.soc_final - 0.6, atol=1e-12)
     assert list(df.charge_sustaining) == list(np.abs(df.soc_final - 0.6) <= 0.02)
@@ -143,17 +131,17 @@ def test_each_run_reports_its_charge_its_time_and_its_reference(setup, monkeypat
     # a grid of other values has no stored error, even under the measured grid's name
     other_grid = tmp_path / "grid.yaml"
     other_grid.write_text("d_soc: 0.004\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
-    other = evaluate(["dp"], [str(setup / "short.csv")], ["fuel"], tmp_path / "out2",
+    other = evaluate(["dp"], [str(short_case / "short.csv")], ["fuel"], tmp_path / "out2",
                      grid=str(other_grid), figures=False, progress=False)  # fmt: skip
     assert other.dp_reference_error_pct.isna().all()
 
 
-def test_a_run_that_drifts_from_its_charge_is_flagged(setup, tmp_path, monkeypatch):
+def test_a_run_that_drifts_from_its_charge_is_flagged(short_case, tmp_path, monkeypatch):
     (tmp_path / "mine.py").write_text(USER_POLICIES)
     monkeypatch.chdir(tmp_path)
     lines: list[str] = []
     monkeypatch.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
-    df = evaluate(["mine.py:Halfway"], [str(setup / "short.csv")], ["fuel"], tmp_path / "o",
+    df = evaluate(["mine.py:Halfway"], [str(short_case / "short.csv")], ["fuel"], tmp_path / "o",
                   figures=False)  # fmt: skip
     row = df.iloc[0]  # the genset at half its span charges ~100 kW into the pack for 2 min
     assert row.policy == "halfway" and row.soc_deviation > 0.1
@@ -161,12 +149,12 @@ def test_a_run_that_drifts_from_its_charge_is_flagged(setup, tmp_path, monkeypat
     assert any("NOT charge-sustaining (SOC_f - SOC_0 = +0." in x for x in lines)
 
 
-def test_a_users_own_policy_runs_beside_the_shipped_ones(setup, tmp_path, monkeypatch):
-    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: setup / "cache" / "dp")
+def test_a_users_own_policy_runs_beside_the_shipped_ones(short_case, tmp_path, monkeypatch):
+    monkeypatch.setattr("agents.evaluate_runs._cache_dir", lambda: short_case / "cache" / "dp")
     (tmp_path / "mine.py").write_text(USER_POLICIES)
     file = str(tmp_path / "mine.py")
-    df = evaluate(["dp", f"{file}:soc_keeper", f"{file}:Halfway"], [str(setup / "short.csv")],
-                  ["fuel"], tmp_path / "out", grid=str(setup / "grid.yaml"), figures=False,
+    df = evaluate(["dp", f"{file}:soc_keeper", f"{file}:Halfway"], [str(short_case / "short.csv")],
+                  ["fuel"], tmp_path / "out", grid=str(short_case / "grid.yaml"), figures=False,
                   progress=False)  # fmt: skip
     assert list(df.policy) == ["dp", "soc_keeper", "halfway"]
     assert np.isfinite(df.gap_to_dp_pct).all() and (df.gap_to_dp_pct > -0.5).all()

@@ -17,27 +17,15 @@ POLICIES = ["dp", "power_follower", "thermostat"]
 TIMES = ("wall_time_s", "ms_per_step")
 
 
-@pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("resume")
-    t = np.arange(121.0)
-    v = 10.0 * np.clip(np.minimum(t / 15.0, (120.0 - t) / 15.0), 0.0, 1.0)
-    pd.DataFrame({"time_s": t, "speed_mps": v, "grade": 0.03 * np.sin(t / 20.0)}).to_csv(
-        folder / "short.csv", index=False
-    )
-    (folder / "grid.yaml").write_text("d_soc: 0.002\nd_temp_c: 5.0\nd_p_batt_w: 2000.0\n")
-    return folder
-
-
-def _run(setup, out, policies=POLICIES, **kw):
-    return evaluate(policies, [str(setup / "short.csv")], ["fuel", "heat_exergy"], out,
-                    grid=str(setup / "grid.yaml"), progress=False, figures=False, **kw)  # fmt: skip
+def _run(short_case, out, policies=POLICIES, **kw):
+    return evaluate(policies, [str(short_case / "short.csv")], ["fuel", "heat_exergy"], out,
+                    grid=str(short_case / "grid.yaml"), progress=False, figures=False, **kw)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
-def whole(setup):
+def whole(short_case):
     """An evaluation run through without a stop."""
-    return _run(setup, setup / "whole")
+    return _run(short_case, short_case / "whole")
 
 
 def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
@@ -59,76 +47,76 @@ def _counting(monkeypatch, stop_at: int | None = None) -> list[str]:
     return calls
 
 
-def test_an_interrupted_evaluation_resumes_without_running_again(setup, whole, monkeypatch):
-    out = setup / "cut"
+def test_an_interrupted_evaluation_resumes_without_running_again(short_case, whole, monkeypatch):
+    out = short_case / "cut"
     calls = _counting(monkeypatch, stop_at=4)
     with pytest.raises(KeyboardInterrupt):
-        _run(setup, out)
+        _run(short_case, out)
     assert len(list((out / "runs").glob("*.npz"))) == 3 and not (out / "results.csv").exists()
     calls.clear()
-    df = _run(setup, out)
+    df = _run(short_case, out)
     # the three runs that ended are read back; the other three are made
     assert calls == ["heat_exergy/dp", "heat_exergy/power_follower", "heat_exergy/thermostat"]
     _same(df, whole)
     assert list(pd.read_csv(out / "results.csv").policy) == list(whole.policy)
     calls.clear()
-    _same(_run(setup, out), whole)  # done: nothing is run again
+    _same(_run(short_case, out), whole)  # done: nothing is run again
     assert calls == []
 
 
-def test_a_damaged_run_file_is_run_again(setup, whole, monkeypatch, caplog):
-    out = setup / "damaged"
-    _run(setup, out)
+def test_a_damaged_run_file_is_run_again(short_case, whole, monkeypatch, caplog):
+    out = short_case / "damaged"
+    _run(short_case, out)
     files = sorted((out / "runs").glob("*.npz"))
     assert len(files) == 6
     files[0].write_bytes(files[0].read_bytes()[:100])  # cut short
     calls = _counting(monkeypatch)
-    _same(_run(setup, out), whole)
+    _same(_run(short_case, out), whole)
     assert len(calls) == 1 and "damaged evaluation run" in caplog.text
 
 
-def test_a_folder_of_other_inputs_is_refused_and_overwrite_starts_over(setup, tmp_path):
+def test_a_folder_of_other_inputs_is_refused_and_overwrite_starts_over(short_case, tmp_path):
     out = tmp_path / "E"
-    _run(setup, out, policies=["thermostat"])
+    _run(short_case, out, policies=["thermostat"])
     with pytest.raises(InputError, match="holds no evaluation of these inputs") as err:
-        _run(setup, out, policies=["power_follower"])
+        _run(short_case, out, policies=["power_follower"])
     assert err.value.argument == "out"
     # an edited mission is another evaluation too
     edited = tmp_path / "short.csv"
-    df = pd.read_csv(setup / "short.csv")
+    df = pd.read_csv(short_case / "short.csv")
     df.loc[60, "speed_mps"] += 0.5
     df.to_csv(edited, index=False)
     with pytest.raises(InputError, match="holds no evaluation"):
         evaluate(["thermostat"], [str(edited)], ["fuel", "heat_exergy"], out,
-                 grid=str(setup / "grid.yaml"), progress=False, figures=False)  # fmt: skip
-    again = _run(setup, out, policies=["power_follower"], overwrite=True, resume=False)
+                 grid=str(short_case / "grid.yaml"), progress=False, figures=False)  # fmt: skip
+    again = _run(short_case, out, policies=["power_follower"], overwrite=True, resume=False)
     assert set(again.policy) == {"power_follower"}
     assert len(list((out / "runs").glob("*.npz"))) == 2
     record = json.loads((out / "evaluation.json").read_text())
     assert record["policies"] == ["power_follower"]
 
 
-def test_two_missions_of_one_name_are_refused(setup, tmp_path):
+def test_two_missions_of_one_name_are_refused(short_case, tmp_path):
     other = tmp_path / "short.csv"
-    other.write_text((setup / "short.csv").read_text())
+    other.write_text((short_case / "short.csv").read_text())
     with pytest.raises(InputError, match="both named 'short'") as err:
-        evaluate(["thermostat"], [str(setup / "short.csv"), str(other)], ["fuel"],
-                 tmp_path / "out", grid=str(setup / "grid.yaml"), progress=False)  # fmt: skip
+        evaluate(["thermostat"], [str(short_case / "short.csv"), str(other)], ["fuel"],
+                 tmp_path / "out", grid=str(short_case / "grid.yaml"), progress=False)  # fmt: skip
     assert err.value.argument == "missions"
 
 
 @pytest.mark.parametrize("workers", [0, 1.5, True])
-def test_a_bad_number_of_workers_is_refused(setup, tmp_path, workers):
+def test_a_bad_number_of_workers_is_refused(short_case, tmp_path, workers):
     with pytest.raises(InputError, match="whole number >= 1") as err:
-        _run(setup, tmp_path / "w", workers=workers)
+        _run(short_case, tmp_path / "w", workers=workers)
     assert err.value.argument == "workers" and not (tmp_path / "w").exists()
 
 
-def test_runs_on_ray_give_the_results_of_one_process(setup, whole):
+def test_runs_on_ray_give_the_results_of_one_process(short_case, whole):
     import os
 
-    out = setup / "ray"
-    df = _run(setup, out, workers=2)
+    out = short_case / "ray"
+    df = _run(short_case, out, workers=2)
     _same(df, whole)
     pids = set()
     for f in (out / "runs").glob("*.npz"):
@@ -137,14 +125,14 @@ def test_runs_on_ray_give_the_results_of_one_process(setup, whole):
     assert os.getpid() not in pids and len(pids) >= 1
 
 
-def test_the_command_resumes_into_its_own_folder(setup, tmp_path, monkeypatch):
+def test_the_command_resumes_into_its_own_folder(short_case, tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     from agents.cli import app
 
     out = tmp_path / "cli"
-    args = ["evaluate", "--cycle", str(setup / "short.csv"), "--objectives", "fuel",
-            "--policies", "thermostat,power_follower", "--grid", str(setup / "grid.yaml"),
+    args = ["evaluate", "--cycle", str(short_case / "short.csv"), "--objectives", "fuel",
+            "--policies", "thermostat,power_follower", "--grid", str(short_case / "grid.yaml"),
             "--out", str(out)]  # fmt: skip
     calls = _counting(monkeypatch, stop_at=2)
     cut = CliRunner().invoke(app, args)
@@ -156,7 +144,7 @@ def test_the_command_resumes_into_its_own_folder(setup, tmp_path, monkeypatch):
     assert list(pd.read_csv(out / "results.csv").policy) == ["thermostat", "power_follower"]
 
 
-def test_runs_spread_over_both_nodes_of_a_cluster(setup, whole):
+def test_runs_spread_over_both_nodes_of_a_cluster(short_case, whole):
     import ray
     from ray.cluster_utils import Cluster
 
@@ -166,8 +154,8 @@ def test_runs_spread_over_both_nodes_of_a_cluster(setup, whole):
     try:
         cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
-        out = setup / "cluster"
-        _same(_run(setup, out, address=cluster.address), whole)
+        out = short_case / "cluster"
+        _same(_run(short_case, out, address=cluster.address), whole)
         nodes = set()
         for f in (out / "runs").glob("*.npz"):
             with np.load(f) as z:
@@ -192,8 +180,10 @@ def _free_port() -> int:
      ("ray://127.0.0.1:{port}", "no Ray cluster answers at 'ray://127.0.0.1:"),
      ("nonsense", "is not auto, HOST:PORT or ray://HOST:PORT")],
 )  # fmt: skip
-def test_an_address_where_no_cluster_answers_is_refused_at_once(setup, tmp_path, address, match):
+def test_an_address_where_no_cluster_answers_is_refused_at_once(
+    short_case, tmp_path, address, match
+):
     # refused before Ray is asked, which would retry for minutes
     with pytest.raises(InputError, match=match) as err:
-        _run(setup, tmp_path / "a", address=address.format(port=_free_port()))
+        _run(short_case, tmp_path / "a", address=address.format(port=_free_port()))
     assert err.value.argument == "address" and not (tmp_path / "a").exists()
