@@ -237,14 +237,16 @@ def _set_threads(threads: int | None) -> None:
 
 
 def execute_run(run: PlannedRun, cfg: Any, grid: str, threads: int | None = None,
-                powertrains: dict[str, Any] | None = None) -> RunResult:  # fmt: skip
-    """Run ``run`` on the vehicle ``cfg`` (the DP reference on ``grid`` for ``dp``).
+                powertrains: dict[str, Any] | None = None, *, costs: str = "poly",
+                catch: bool = True) -> RunResult:  # fmt: skip
+    """Run ``run`` on the vehicle ``cfg`` with the running costs ``costs`` (the DP
+    reference on ``grid`` for ``dp``).
 
     ``powertrains`` holds the caller's powertrains by objective (one is added where
     missing); without it, the process's own (a Ray worker's) are used.
-    A policy that cannot run (:class:`PolicyError`) and a DP that finds the problem
-    infeasible (``ValueError``) are returned as such; anything else raises."""
-    res = _execute(run, cfg, grid, threads, powertrains)
+    With ``catch``, a policy that cannot run (:class:`PolicyError`) and a DP that finds
+    the problem infeasible (``ValueError``) are returned as such; anything else raises."""
+    res = _execute(run, cfg, grid, threads, powertrains, costs, catch)
     res.ran_on = {"hostname": socket.gethostname(), "pid": os.getpid(), "node_id": _node_id()}
     return res
 
@@ -260,21 +262,23 @@ def _node_id() -> str:
 
 
 def _execute(run: PlannedRun, cfg: Any, grid: str, threads: int | None,
-             powertrains: dict[str, Any] | None) -> RunResult:  # fmt: skip
+             powertrains: dict[str, Any] | None, costs: str, catch: bool) -> RunResult:  # fmt: skip
     from exms_gym.powertrain import Powertrain
     from exms_gym.soc_correction import SocCorrection
 
     _set_threads(threads)
     if powertrains is None:
-        pt = powertrain_for(cfg, run.objective, "poly")
+        pt = powertrain_for(cfg, run.objective, costs)
     else:
         if run.objective not in powertrains:
-            powertrains[run.objective] = Powertrain(cfg, objective=run.objective)
+            powertrains[run.objective] = Powertrain(cfg, objective=run.objective, costs=costs)
         pt = powertrains[run.objective]
     if run.policy == "dp":
         try:
             ref = dp_reference(pt, run.mission, grid)
         except ValueError as err:  # the DP's InfeasibleProblemError among them
+            if not catch:
+                raise
             return RunResult("dp_failed", error=str(err))
         ref.trajectory.mission = run.name
         return RunResult("ok", ref.trajectory, ref.soc_corrected, online=False)
@@ -285,6 +289,8 @@ def _execute(run: PlannedRun, cfg: Any, grid: str, threads: int | None,
         setup = time.perf_counter() - t0
         tr = simulate(pol, make_env(pt, run.mission))
     except PolicyError as err:
+        if not catch:
+            raise
         return RunResult("failed", error=str(err), fatal=fatal_policy(run.policy))
     tr.wall_time_s += setup
     tr.mission = run.name

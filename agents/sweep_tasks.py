@@ -67,36 +67,25 @@ def _dp(p: dict[str, Any]) -> dict[str, Any]:
 
 
 def _evaluate(p: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """One policy's run as an evaluation makes it (:func:`agents.evaluate_runs.execute_run`),
+    on the payload's mission and grid written into ``folder``."""
     import pandas as pd
     import yaml
 
     from agents.evaluate import result_row
-    from agents.evaluate_runs import dp_reference, make_policy
-    from agents.policies.rollout import make_env, simulate
-    from exms_gym.soc_correction import SocCorrection
+    from agents.evaluate_runs import PlannedRun, execute_run
 
     m = p["mission"]
     path = folder / f"{m['name']}.csv"
     cols = ("time_s", "speed_mps", "grade", "aux_power_w")
     pd.DataFrame({c: m[c] for c in cols}).to_csv(path, index=False)
-    pt = powertrain_for(p["cfg"], p["objective"], p["costs"])
-    mission = str(path)
-    if p["policy"] == "dp":
-        grid_file = folder / f"{p['grid'].name}.yaml"
-        grid_values = {k: v for k, v in p["grid"].as_dict().items() if k != "name"}
-        grid_file.write_text(yaml.safe_dump(grid_values))
-        ref = dp_reference(pt, mission, str(grid_file))
-        tr, j = ref.trajectory, ref.soc_corrected
-    else:
-        t0 = time.perf_counter()
-        pol = make_policy(p["policy"], pt, mission, {})
-        setup = time.perf_counter() - t0
-        tr = simulate(pol, make_env(pt, mission))
-        tr.wall_time_s += setup
-        corr = SocCorrection.from_powertrain(pt)
-        j = float(corr.corrected(tr.objective_value, tr.soc_final, tr.soc[0]))
-    tr.mission = m["name"]
-    row = result_row(tr, j, None, online=p["policy"] != "dp")
+    grid_file = folder / f"{p['grid'].name}.yaml"
+    grid_file.write_text(yaml.safe_dump({k: v for k, v in p["grid"].as_dict().items()
+                                         if k != "name"}))  # fmt: skip
+    run = PlannedRun(str(path), m["name"], p["objective"], p["policy"])
+    res = execute_run(run, p["cfg"], str(grid_file), costs=p["costs"], catch=False)
+    assert res.trajectory is not None  # what could not run has raised
+    row = result_row(res.trajectory, res.corrected, None, online=res.online)
     keep = ("fuel_kg", "exergy_destruction_mj", "heat_exergy_mj", "soc_final",
             "objective_value", *EVALUATE_METRICS)  # fmt: skip
     return {k: row[k] for k in keep}
