@@ -104,6 +104,7 @@ def reproduce(
     log: Callable[[str], None] = print,
     overwrite: bool = False,
     profiles: Sequence[str] = PROFILES,
+    workers: int | None = None,
 ) -> Path:
     """Run every part into ``out``, write ``out/findings.json`` and ``out/index.html``;
     return the page's path.
@@ -113,9 +114,11 @@ def reproduce(
             missions, the DP and the findings; the first also the fronts and the
             evaluation, and its parts are in ``out`` (the others' in
             ``out/profiles/<name>/``).
+        workers: the evaluation's runs at once, as Ray tasks (1: one after another in this
+            process); default: this machine's cores where Ray is installed, else 1.
 
     Raises:
-        InputError: a bad grid, horizon, mission or profile, or ``out`` a file, not
+        InputError: a bad grid, horizon, mission, profile or ``workers``, or ``out`` a file, not
             writable, or holding something other than an earlier reproduction (unless
             ``overwrite``).
     """
@@ -126,7 +129,7 @@ def reproduce(
     from exms_gym.maps import model_version
 
     profiles = tuple(profiles)
-    out = _own_folder(Path(out), grid, horizon_s, missions, overwrite, profiles)
+    out = _own_folder(Path(out), grid, horizon_s, missions, overwrite, profiles, workers)
     t_all = time.perf_counter()
     results, rows = [], []
     for i, name in enumerate(profiles):
@@ -139,7 +142,7 @@ def reproduce(
     fronts = _fronts(out, profiles[0], cfg, grid, missions, mission_files, horizon_s,
                      results[0].summaries, log)  # fmt: skip
     evaluation = _evaluate(out, profiles[0], cfg, grid, missions, mission_files, horizon_s,
-                           retrain, log)  # fmt: skip
+                           retrain, log, _workers() if workers is None else workers)  # fmt: skip
     write_findings(out / "findings.json", rows)
     studies = [KeptStudy(p, KEPT_STUDIES / Path(p).name, load_profile(p)[0].digest(),
                          model_version()) for p in profiles]  # fmt: skip
@@ -252,7 +255,7 @@ _MARK = "reproduce.json"
 
 
 def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool,
-                profiles: tuple[str, ...]) -> Path:  # fmt: skip
+                profiles: tuple[str, ...], workers: int | None) -> Path:  # fmt: skip
     """Check the inputs and the folder before any part runs; mark the folder as ours."""
     from agents.inputs import InputError, check_out_dir, checked, resume_dir
     from dp_benchmark.grid import load_grid
@@ -263,6 +266,11 @@ def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool,
     ):
         raise InputError("horizon_s", f"the horizon must be a whole number of seconds >= 1, "
                          f"got {horizon_s!r}")  # fmt: skip
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise InputError("workers", f"the number of workers must be a whole number >= 1, "
+                         f"got {workers!r}")  # fmt: skip
     with checked("grid"):
         load_grid(grid)
     unknown = [m for m in missions if m not in list_missions()]
@@ -331,9 +339,9 @@ def _workers() -> int:
 
 
 def _evaluate(out, vehicle, cfg, grid, missions, mission_files, horizon_s, retrain,
-              log) -> pd.DataFrame:  # fmt: skip
-    """The online policies on every mission and objective against the DP optimum, as
-    many runs at once as the machine has cores (as Ray tasks, where Ray is installed).
+              log, workers: int) -> pd.DataFrame:  # fmt: skip
+    """The online policies on every mission and objective against the DP optimum,
+    ``workers`` runs at once (as Ray tasks when more than one).
 
     With ``retrain`` the PPO and SAC policies are trained anew (into ``policies/``) with the
     shipped hyperparameters and evaluated in place of the shipped ones."""
@@ -362,7 +370,6 @@ def _evaluate(out, vehicle, cfg, grid, missions, mission_files, horizon_s, retra
                 )
         policies = [p for p in policies if p not in ("ppo", "sac")]
     rows = []
-    workers = _workers()
     with ray_session(None, workers) if workers > 1 else nullcontext():
         for obj in OBJECTIVES:
             chosen = policies + (

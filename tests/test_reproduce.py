@@ -271,6 +271,17 @@ def test_bad_profiles_are_refused_before_any_part(tmp_path, profiles):
     assert not (tmp_path / "maps").exists()
 
 
+@pytest.mark.parametrize("workers", [0, -2, 1.5, True])
+def test_a_bad_number_of_workers_is_refused_before_any_part(tmp_path, workers):
+    from agents.inputs import InputError
+    from agents.reproduce import reproduce
+
+    with pytest.raises(InputError, match="whole number >= 1") as err:
+        reproduce(tmp_path, horizon_s=60, profiles=("m_atv",), progress=False,
+                  log=lambda s: None, workers=workers)  # fmt: skip
+    assert err.value.argument == "workers" and not (tmp_path / "maps").exists()
+
+
 def test_the_command_line_refuses_an_unknown_profile_in_one_line(tmp_path):
     from typer.testing import CliRunner
 

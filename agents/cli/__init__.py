@@ -51,6 +51,12 @@ def reproduce(
         help="Vehicle profiles, comma-separated: each gets the maps, the DP and the findings, "
         "the first also the fronts and the evaluation (default: m_atv,m_atv-paper,m_atv-seiliger).",
     ),
+    workers: int | None = typer.Option(
+        None,
+        "--workers",
+        help="The evaluation's runs at once, as Ray tasks (default: every core where Ray is "
+        "installed; 1: one after another).",
+    ),
 ) -> None:
     """Reproduce the paper: maps, missions, the three strategies by DP, online policies, report.
 
@@ -73,6 +79,7 @@ def reproduce(
                 horizon_s=horizon_s,
                 overwrite=overwrite,
                 profiles=chosen,
+                workers=workers,
             )
     except SolveInterrupted as err:  # the parts done are kept, the DP solve checkpointed
         typer.echo(f"{err}; run the same command again to resume", err=True)
