@@ -299,8 +299,10 @@ def evaluate(
     runs, value = _plan(policies, missions, objectives, v, grid)
     record = Path(out) / "evaluation.json"
     ours = resume and load_or_none(record, _read_record, "evaluation record") == value
-    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours,
-                     holds="is not empty and holds no evaluation of these inputs to resume")  # fmt: skip
+    holds = "is not empty" + (
+        " and holds no evaluation of these inputs to resume" if resume else ""
+    )
+    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours, holds=holds)
     inputs = {"stamp": value, "policies": policies, "missions": missions,
               "objectives": objectives, "grid": grid, **v.record()}  # fmt: skip
     atomic_write(record, lambda f: f.write_text(json.dumps(inputs, indent=2)))

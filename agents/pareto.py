@@ -104,8 +104,8 @@ def pareto_front(
                   aux_kw=aux_kw)  # fmt: skip
     record = Path(out) / "pareto.json"
     ours = resume and load_or_none(record, _read_stamp, "front record") == value
-    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours,
-                     holds="is not empty and holds no front of these inputs to resume")  # fmt: skip
+    holds = "is not empty" + (" and holds no front of these inputs to resume" if resume else "")
+    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours, holds=holds)
     inputs = {"stamp": value, "mission": name, "pair": list(pair), "points": points,
               "grid": grid, "costs": costs, "aux_kw": aux_kw, **v.record()}  # fmt: skip
     atomic_write(record, lambda f: f.write_text(json.dumps(inputs, indent=2)))
