@@ -53,10 +53,10 @@ from agents.evaluate_runs import (
     make_policy,
     save_run,
 )
-from agents.inputs import InputError, check_out_dir, checked, checked_vehicle
+from agents.inputs import InputError, check_out_dir, check_workers, checked, checked_vehicle
 from agents.policies.interface import PolicyError
 from agents.policies.rollout import Trajectory
-from exms_gym.cache import atomic_write, load_or_none
+from exms_gym.cache import load_or_none
 from exms_gym.digest import digest
 from exms_gym.objectives import OBJECTIVES, check_objective, report_unit
 
@@ -236,10 +236,6 @@ def _plan(policies: list[str], missions: list[str], objectives: list[str], v: An
     return runs, value
 
 
-def _read_record(file: Path) -> str:
-    return str(json.loads(file.read_text())["stamp"])
-
-
 def evaluate(
     policies: list[str],
     missions: list[str],
@@ -282,14 +278,12 @@ def evaluate(
     """
     import pandas as pd
 
-    from agents.inputs import resume_dir
     from agents.reports.leaderboard import leaderboard
+    from agents.stamps import resume_folder
 
     check_out_dir(out, overwrite=True)  # a file, or a folder that cannot be written
     v = check_inputs(policies, missions, objectives, grid, vehicle)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError("workers", f"the number of workers must be a whole number >= 1, "
-                         f"got {workers!r}")  # fmt: skip
+    check_workers(workers)
     if address is not None:
         from agents.ray_runtime import check_reachable
 
@@ -297,15 +291,10 @@ def evaluate(
             check_reachable(address)
     objectives = [check_objective(o) for o in objectives]
     runs, value = _plan(policies, missions, objectives, v, grid)
-    record = Path(out) / "evaluation.json"
-    ours = resume and load_or_none(record, _read_record, "evaluation record") == value
-    holds = "is not empty" + (
-        " and holds no evaluation of these inputs to resume" if resume else ""
-    )
-    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours, holds=holds)
-    inputs = {"stamp": value, "policies": policies, "missions": missions,
-              "objectives": objectives, "grid": grid, **v.record()}  # fmt: skip
-    atomic_write(record, lambda f: f.write_text(json.dumps(inputs, indent=2)))
+    inputs = {"policies": policies, "missions": missions, "objectives": objectives,
+              "grid": grid, **v.record()}  # fmt: skip
+    out = resume_folder(out, "evaluation.json", value, inputs, resume=resume,
+                        overwrite=overwrite, what="evaluation")  # fmt: skip
     results: dict[str, RunResult] = {}
     for r in runs:
         hit = load_or_none(out / "runs" / f"{r.key}.npz", partial(load_run, run=r),
@@ -313,6 +302,7 @@ def evaluate(
         if hit is not None:
             results[r.key] = hit
     shown: set[str] = set(results) if progress else set()
+    cells = _cells(runs)
 
     def finished(r: PlannedRun, res: RunResult) -> None:
         if res.status == "failed" and res.fatal:
@@ -320,7 +310,7 @@ def evaluate(
         save_run(out / "runs" / f"{r.key}.npz", r, res)
         results[r.key] = res
         if progress:
-            _show(runs, results, shown, v, grid)
+            _show(cells, results, shown, v, grid)
 
     todo = [r for r in runs if r.key not in results]
     if todo and workers == 1 and address is None:
@@ -329,7 +319,7 @@ def evaluate(
             finished(r, execute_run(r, v.cfg, grid, powertrains=powertrains))
     elif todo:
         _on_ray(todo, v, grid, workers, address, finished)
-    rows, notes, trajs = _assemble(runs, results, v, grid)
+    rows, notes, trajs = _assemble(cells, results, v, grid)
     df = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
     df.attrs["notes"] = notes
     for (name, objective), done_runs in trajs.items():
@@ -348,7 +338,7 @@ def _on_ray(todo: list[PlannedRun], v: Any, grid: str, workers: int, address: st
             finished) -> None:  # fmt: skip
     """The runs as Ray tasks, one core each, spread over the nodes, ``finished`` called as
     each comes back."""
-    from agents.ray_runtime import ray_session
+    from agents.ray_runtime import ray_session, wait_each
     from agents.sweep_spec import BASE_MEMORY_BYTES, run_memory_bytes
     from dp_benchmark.grid import load_grid
     from exms_gym.env_missions import load_demand
@@ -365,21 +355,15 @@ def _on_ray(todo: list[PlannedRun], v: Any, grid: str, workers: int, address: st
             opts = {"num_cpus": 1, "memory": mem, "max_retries": 1, "scheduling_strategy": "SPREAD"}
             ref = remote.options(**opts).remote(r, v.cfg, grid, 1)
             pending[ref] = r
-        try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    finished(pending.pop(ref), ray.get(ref))
-        finally:
-            for ref in pending:
-                ray.cancel(ref)
+        wait_each(ray, pending, lambda r, ref: finished(r, ray.get(ref)))
 
 
-def _cells(runs: list[PlannedRun]) -> dict[tuple[str, str], list[PlannedRun]]:
+def _cells(runs: list[PlannedRun]) -> list[list[PlannedRun]]:
+    """The runs grouped by mission and objective, in their order."""
     cells: dict[tuple[str, str], list[PlannedRun]] = {}
     for r in runs:
         cells.setdefault((r.name, r.objective), []).append(r)
-    return cells
+    return list(cells.values())
 
 
 def _cell_rows(cell: list[PlannedRun], results: dict[str, RunResult], v: Any, grid: str,
@@ -411,12 +395,12 @@ def _cell_rows(cell: list[PlannedRun], results: dict[str, RunResult], v: Any, gr
     return out
 
 
-def _assemble(runs: list[PlannedRun], results: dict[str, RunResult], v: Any, grid: str):
-    """The rows, notes and trajectories of the runs, in the order of ``runs``."""
+def _assemble(cells: list[list[PlannedRun]], results: dict[str, RunResult], v: Any, grid: str):
+    """The rows, notes and trajectories of the runs, in the order of ``cells``."""
     rows: list[dict] = []
     notes: dict[str, Any] = {"grid": grid, "tuned": {}, **v.record()}
     trajs: dict[tuple[str, str], list[Trajectory]] = {}
-    for cell in _cells(runs).values():
+    for cell in cells:
         done_rows = _cell_rows(cell, results, v, grid, notes)
         rows += [row for _, row, _ in done_rows]
         if done_rows:
@@ -426,14 +410,16 @@ def _assemble(runs: list[PlannedRun], results: dict[str, RunResult], v: Any, gri
     return rows, notes, trajs
 
 
-def _show(runs: list[PlannedRun], results: dict[str, RunResult], shown: set[str], v: Any,
-          grid: str) -> None:  # fmt: skip
+def _show(cells: list[list[PlannedRun]], results: dict[str, RunResult], shown: set[str],
+          v: Any, grid: str) -> None:  # fmt: skip
     """Print the runs that have ended and not been shown, once their DP reference (the
     gap's base) is in."""
-    for cell in _cells(runs).values():
+    for cell in cells:
         if cell[0].policy == "dp" and cell[0].key not in results:
             continue
         new = {r.key for r in cell if r.key in results and r.key not in shown}
+        if not new:
+            continue
         shown.update(new)
         dp = results.get(cell[0].key)
         if cell[0].key in new and dp is not None and dp.status == "dp_failed":

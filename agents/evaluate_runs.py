@@ -32,7 +32,8 @@ from exms_gym.cache import CacheDamaged, atomic_write, load_or_none
 from exms_gym.digest import digest
 
 __all__ = ["BUILTIN_POLICIES", "DPReference", "PlannedRun", "RunResult", "dp_reference",
-           "execute_run", "fatal_policy", "load_run", "make_policy", "powertrain_for", "save_run"]  # fmt: skip
+           "execute_run", "fatal_policy", "limit_threads", "load_run", "make_policy",
+           "powertrain_for", "save_run"]  # fmt: skip
 
 #: the policies known by name (``dp``: the DP optimum, the reference of every gap)
 BUILTIN_POLICIES = ("dp", "thermostat", "power_follower", "ecms", "aecms", "ppo", "sac",
@@ -224,15 +225,23 @@ def fatal_policy(policy: str) -> bool:
     return policy in ("ppo", "sac") or Path(policy).suffix == ".zip" or is_user_policy(policy)
 
 
-def _set_threads(threads: int | None) -> None:
-    """Keep a run to ``threads`` cores (a Ray task to the one CPU it asked for)."""
-    if not threads:
-        return
+def limit_threads(threads: int) -> None:
+    """Keep numba's parallel regions in this process (a Ray worker's) to ``threads``
+    threads, the CPUs its task asked for (at most ``NUMBA_NUM_THREADS``)."""
     import numba
-    import torch
 
     most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     numba.set_num_threads(max(1, min(int(threads), most)))
+
+
+def _set_threads(threads: int | None) -> None:
+    """Keep a run to ``threads`` cores (a Ray task to the one CPU it asked for): numba's
+    threads and torch's."""
+    if not threads:
+        return
+    import torch
+
+    limit_threads(threads)
     torch.set_num_threads(int(threads))
 
 

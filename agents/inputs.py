@@ -20,6 +20,7 @@ __all__ = [
     "InputError",
     "check_out_dir",
     "check_out_file",
+    "check_workers",
     "checked",
     "checked_vehicle",
     "empty_dir",
@@ -63,6 +64,20 @@ def checked_vehicle(vehicle: Any = None, argument: str = "vehicle") -> Any:
 
     with checked(argument):
         return load_vehicle(vehicle)
+
+
+def check_workers(workers: Any, argument: str = "workers") -> None:
+    """Refuse a number of runs at once that is not a whole number >= 1 (``None``, the
+    caller's default, passes).
+
+    Raises:
+        InputError: naming ``argument``.
+    """
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(argument, f"the number of workers must be a whole number >= 1, "
+                         f"got {workers!r}")  # fmt: skip
 
 
 def _existing_ancestor(path: Path) -> Path:

@@ -83,9 +83,9 @@ def pareto_front(
             :class:`~agents.inputs.InputError` names the argument).
     """
     from agents.dp_runs import build_problem
-    from agents.inputs import check_out_dir, checked, checked_vehicle, resume_dir
+    from agents.inputs import check_out_dir, checked, checked_vehicle
     from agents.reports.pareto import front_figure
-    from agents.stamps import stamp
+    from agents.stamps import resume_folder, stamp
     from dp_benchmark.grid import load_grid
     from exms_gym.cache import atomic_write, load_or_none
     from exms_gym.digest import digest
@@ -102,13 +102,10 @@ def pareto_front(
     value = stamp(v.digest, part="pareto", mission=name, pair=list(pair), points=points,
                   demand=digest(np.asarray(p0.demand.p_req_w)), grid=repr(g), costs=costs,
                   aux_kw=aux_kw)  # fmt: skip
-    record = Path(out) / "pareto.json"
-    ours = resume and load_or_none(record, _read_stamp, "front record") == value
-    holds = "is not empty" + (" and holds no front of these inputs to resume" if resume else "")
-    out = resume_dir(out, ours=ours, overwrite=overwrite and not ours, holds=holds)
-    inputs = {"stamp": value, "mission": name, "pair": list(pair), "points": points,
-              "grid": grid, "costs": costs, "aux_kw": aux_kw, **v.record()}  # fmt: skip
-    atomic_write(record, lambda f: f.write_text(json.dumps(inputs, indent=2)))
+    inputs = {"mission": name, "pair": list(pair), "points": points, "grid": grid,
+              "costs": costs, "aux_kw": aux_kw, **v.record()}  # fmt: skip
+    out = resume_folder(out, "pareto.json", value, inputs, resume=resume, overwrite=overwrite,
+                        what="front")  # fmt: skip
 
     def point(objective: str) -> dict[str, Any]:
         """The point's summary (``error`` where the DP refused it), solved or read back."""
@@ -175,10 +172,6 @@ def _solve_point(mission, cycle, aux_kw, objective: str, costs: str, v: Any, gri
     except InfeasibleProblemError as err:
         return {"error": f"infeasible: {err.reason} at stage {err.stage}"}
     return dict(p.results(sol)[1])
-
-
-def _read_stamp(file: Path) -> str:
-    return str(json.loads(file.read_text())["stamp"])
 
 
 def _read_point(file: Path, objective: str) -> dict[str, Any]:

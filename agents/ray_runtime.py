@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import os
 import socket
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
 from agents.sweep_spec import SweepError
 
 __all__ = ["INSTALL_HINT", "LOCAL_OBJECT_STORE_BYTES", "check_reachable", "import_ray",
-           "ray_session"]  # fmt: skip
+           "ray_session", "wait_each"]  # fmt: skip
 
 INSTALL_HINT = 'Ray is not installed; install it with: pip install "exms[sweep]"'
 # a local Ray's object store: the tasks' payloads and records are small (a mission's
@@ -80,3 +80,17 @@ def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iter
     finally:
         if started:
             ray.shutdown()
+
+
+def wait_each(ray, pending: dict[Any, Any], on_done: Callable[[Any, Any], None]) -> None:
+    """Call ``on_done(item, ref)`` for each task of ``pending`` (its object ref -> its
+    item) as it ends; the tasks not ended are cancelled when ``on_done`` raises or the
+    wait is interrupted."""
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                on_done(pending.pop(ref), ref)
+    finally:
+        for ref in pending:
+            ray.cancel(ref)

@@ -257,7 +257,7 @@ _MARK = "reproduce.json"
 def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool,
                 profiles: tuple[str, ...], workers: int | None) -> Path:  # fmt: skip
     """Check the inputs and the folder before any part runs; mark the folder as ours."""
-    from agents.inputs import InputError, check_out_dir, checked, resume_dir
+    from agents.inputs import InputError, check_out_dir, check_workers, checked, resume_dir
     from dp_benchmark.grid import load_grid
     from exms_gym.missions import list_missions
 
@@ -266,11 +266,7 @@ def _own_folder(out: Path, grid: str, horizon_s, missions, overwrite: bool,
     ):
         raise InputError("horizon_s", f"the horizon must be a whole number of seconds >= 1, "
                          f"got {horizon_s!r}")  # fmt: skip
-    if workers is not None and (
-        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    ):
-        raise InputError("workers", f"the number of workers must be a whole number >= 1, "
-                         f"got {workers!r}")  # fmt: skip
+    check_workers(workers)
     with checked("grid"):
         load_grid(grid)
     unknown = [m for m in missions if m not in list_missions()]

@@ -18,7 +18,7 @@ from exms_gym import __version__
 from exms_gym.cache import atomic_write, load_or_none
 from exms_gym.digest import digest
 
-__all__ = ["done", "mark", "stamp"]
+__all__ = ["done", "mark", "resume_folder", "stamp"]
 
 
 def stamp(cfg_digest: str | None = None, **parts: object) -> str:
@@ -54,3 +54,26 @@ def done(folder: Path, value: str, *outputs: str) -> bool:
 def mark(folder: Path, value: str) -> None:
     """Stamp the part in ``folder`` as done with inputs ``value`` (atomically)."""
     atomic_write(folder / "stamp.json", lambda f: f.write_text(json.dumps({"stamp": value})))
+
+
+def resume_folder(out: str | Path, record: str, value: str, inputs: dict[str, object], *,
+                  resume: bool, overwrite: bool, what: str) -> Path:  # fmt: skip
+    """Make ``out`` the folder of a run whose inputs are stamped ``value``, and write
+    ``out/record`` (the stamp and ``inputs``).
+
+    With ``resume``, a folder whose ``record`` holds the same stamp is kept as it is, to be
+    resumed; any other non-empty folder is emptied first with ``overwrite``, else refused
+    as holding no ``what`` of these inputs.
+
+    Raises:
+        InputError: naming ``out``.
+    """
+    from agents.inputs import resume_dir
+
+    file = Path(out) / record
+    ours = resume and load_or_none(file, _read_stamp, f"{what} record") == value
+    holds = "is not empty" + (f" and holds no {what} of these inputs to resume" if resume else "")
+    folder = resume_dir(out, ours=ours, overwrite=overwrite and not ours, holds=holds)
+    text = json.dumps({"stamp": value, **inputs}, indent=2)
+    atomic_write(file, lambda f: f.write_text(text))
+    return folder

@@ -33,7 +33,7 @@ from typing import Any
 
 import pandas as pd
 
-from agents.ray_runtime import INSTALL_HINT, import_ray, ray_session
+from agents.ray_runtime import INSTALL_HINT, import_ray, ray_session, wait_each
 from agents.sweep_spec import Run, SweepError, SweepSpec, expand, load_spec, parse_spec
 from agents.sweep_tasks import DP_METRICS, EVALUATE_METRICS, RUN_COLUMNS, execute_run
 from exms_gym.cache import atomic_write
@@ -172,20 +172,16 @@ def _on_ray(ray, todo: list[Run], spec: SweepSpec, done, bar) -> None:
         opts["scheduling_strategy"] = "SPREAD"
     pending = {remote.options(**opts, memory=r.memory_bytes).remote(r.payload): r
                for r in todo}  # fmt: skip
-    try:
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                run = pending.pop(ref)
-                try:
-                    rec = ray.get(ref)
-                except ray.exceptions.RayError as err:  # the worker or its node was lost
-                    rec = {"status": "lost", "error": f"{type(err).__name__}: {err}"}
-                done(run, rec)
-                bar()
-    finally:
-        for ref in pending:
-            ray.cancel(ref)
+
+    def ended(run: Run, ref) -> None:
+        try:
+            rec = ray.get(ref)
+        except ray.exceptions.RayError as err:  # the worker or its node was lost
+            rec = {"status": "lost", "error": f"{type(err).__name__}: {err}"}
+        done(run, rec)
+        bar()
+
+    wait_each(ray, pending, ended)
 
 
 def run_sweep(

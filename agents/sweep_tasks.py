@@ -24,7 +24,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from agents.evaluate_runs import powertrain_for
+from agents.evaluate_runs import limit_threads, powertrain_for
 
 __all__ = ["DP_METRICS", "EVALUATE_METRICS", "RUN_COLUMNS", "TRAJECTORY_COLUMNS", "execute_run"]
 
@@ -110,10 +110,7 @@ def execute_run(payload: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     threads = payload.get("num_cpus")
     if threads:
-        import numba
-
-        most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-        numba.set_num_threads(max(1, min(int(threads), most)))
+        limit_threads(threads)
     try:
         if payload["kind"] == "dp":
             rec = _dp(payload)
