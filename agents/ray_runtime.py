@@ -57,16 +57,18 @@ def check_reachable(address: str, timeout_s: float = REACH_TIMEOUT_S) -> None:
 @contextmanager
 def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iterator[Any]:
     """The ``ray`` module, initialized: the Ray already running in this process, else a
-    local one on ``num_cpus`` cores (default all) when ``address`` is ``None``, else the
-    cluster at ``address``; one started here is shut down on leaving.
+    new local one on ``num_cpus`` cores (default all) when ``address`` is ``None`` (never
+    a cluster started on this machine by ``ray start`` or another process, which Ray
+    would join and then refuse the core count), else the cluster at ``address``; one
+    started here is shut down on leaving.
 
     Raises:
         SweepError: Ray is not installed, or no cluster answers at ``address``.
     """
     ray = import_ray()
     started = not ray.is_initialized()
-    if started and address is None:
-        ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
+    if started and address is None:  # "local": a Ray of its own, whatever else runs here
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
                  log_to_driver=False, object_store_memory=LOCAL_OBJECT_STORE_BYTES)  # fmt: skip
     elif started and address is not None:
         check_reachable(address)

@@ -23,7 +23,7 @@ WEIGHT_SETS = ["fuel", {"fuel": 1, "heat_exergy": 0.5}, {"heat_exergy": 1}]
 def local_ray():
     """One local Ray for the module's sweeps (run_sweep joins it rather than start one)."""
     if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
 
@@ -272,6 +272,27 @@ def test_runs_spread_over_both_nodes_of_a_cluster(tmp_path):
         assert len(df) == 4 and (df["status"] == "ok").all(), df["error"].tolist()
         assert df["node_id"].nunique() == 2
         assert nodes is None or set(df["node_id"]) <= nodes
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+
+
+def test_a_local_ray_is_its_own_beside_a_cluster_running_on_this_machine():
+    """A cluster started here by another process (here: a Cluster whose driver has left)
+    is not joined by a local run, which Ray would then refuse its core count."""
+    from ray.cluster_utils import Cluster
+
+    from agents.ray_runtime import ray_session
+
+    ray.shutdown()
+    cluster = Cluster(initialize_head=True,
+                      head_node_args={"num_cpus": 2, "include_dashboard": False})  # fmt: skip
+    try:
+        ray.shutdown()  # the cluster keeps running, as one started by `ray start` would
+        with ray_session(None, 1) as r:
+            assert r.cluster_resources()["CPU"] == 1
+            assert r.get_runtime_context().gcs_address != cluster.address
+        assert not ray.is_initialized()
     finally:
         ray.shutdown()
         cluster.shutdown()
