@@ -41,3 +41,33 @@ def test_maps_names_an_output_folder_with_brackets_as_it_is(tmp_path: Path):
     said = "".join(result.output.split())  # rich folds the long line
     assert f"wrote{out}in" in said
     assert (out / "fits.json").is_file()
+
+
+def test_every_command_summary_is_one_line():
+    """The command list shows a help's first paragraph; a line break there shows as a break."""
+    broken = [f"{path}: {(cmd.help or '').split(chr(10) * 2)[0]!r}"
+              for path, cmd in _commands(typer.main.get_command(app), "exms")
+              if "\n" in (cmd.help or "").split("\n\n")[0]]  # fmt: skip
+    assert not broken, "\n".join(broken)
+
+
+def test_the_command_shows_its_own_warnings_as_one_line(tmp_path, monkeypatch, capsys):
+    import sys
+    import warnings
+
+    from agents.cli import main
+
+    cycle = tmp_path / "coarse.csv"  # 2 s steps: resampled, with a warning
+    cycle.write_text("time_s,speed_kmh\n0,0\n2,10\n4,20\n6,0\n")
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)  # restored after
+    monkeypatch.setattr(sys, "argv", ["exms", "missions", "show", str(cycle)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        try:
+            main()
+        except SystemExit as done:
+            assert done.code in (0, None)
+    err = capsys.readouterr().err
+    assert err.startswith("warning: ") and err.count("\n") == 1, err
+    assert "coarse.csv: resampled to 1 s" in err, err
+    assert "UserWarning" not in err and ".py:" not in err, err

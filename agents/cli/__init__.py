@@ -16,7 +16,7 @@ from agents.cli import (
     train_cmd,
     tune_cmd,
 )
-from agents.cli.common import refusing
+from agents.cli.common import plain_warnings, refusing
 
 app = typer.Typer(
     name="exms",
@@ -87,4 +87,5 @@ def reproduce(
 
 
 def main() -> None:
+    plain_warnings()
     app()

@@ -9,12 +9,15 @@ bug keeps its traceback.
 
 from __future__ import annotations
 
+import os
+import warnings
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from pathlib import Path
 
 import typer
 
-__all__ = ["VEHICLE_HELP", "fail", "option_name", "refusing"]
+__all__ = ["VEHICLE_HELP", "fail", "option_name", "plain_warnings", "refusing"]
 
 #: the ``--vehicle`` option's help: the shipped profiles, the default first, or a file
 VEHICLE_HELP = "m_atv (default) | m_atv-paper | m_atv-seiliger | FILE."
@@ -50,3 +53,30 @@ def refusing(options: Mapping[str, str] | None = None) -> Iterator[None]:
         yield
     except (ValueError, PolicyError) as err:
         raise fail(err, options) from None
+
+
+def _packages() -> tuple[str, ...]:
+    import agents
+    import dp_benchmark
+    import exms_gym
+
+    return tuple(
+        str(Path(str(m.__file__)).parent) + os.sep for m in (agents, dp_benchmark, exms_gym)
+    )
+
+
+def plain_warnings() -> None:
+    """Show the project's own warnings as one ``warning:`` line on stderr.
+
+    Python's default shows the source file and line that warned, which tells a user of
+    the command nothing (a resampled cycle file, a dashboard without a display). Warnings
+    from other code (a library's deprecation, a user's policy file) keep that format."""
+    ours, default = _packages(), warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        if issubclass(category, UserWarning) and str(filename).startswith(ours):
+            typer.echo("warning: " + " ".join(str(message).split()), err=True)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show

@@ -35,8 +35,10 @@ def convergence(
         bool, typer.Option("--overwrite", help="Empty a non-empty --out folder first.")
     ] = False,
 ) -> None:
-    """Solve each mission and objective on each grid; write convergence.csv (SOC-corrected
-    totals, solve times, error against the finest grid)."""
+    """Solve each mission and objective on each grid; write convergence.csv.
+
+    Its rows: the SOC-corrected totals, the solve times and the error against the finest
+    grid."""
     from agents.cli.common import refusing
     from agents.convergence import convergence as run
     from agents.convergence import publish_reference_errors

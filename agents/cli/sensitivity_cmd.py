@@ -28,8 +28,10 @@ def sensitivity(
     ),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bars."),
 ) -> None:
-    """Move each uncertain parameter alone over its range, solve every mission and strategy
-    by DP, and write which parameter moves which finding, and where its verdict flips."""
+    """Move each uncertain parameter alone over its range and see which finding it moves.
+
+    Every mission and strategy is solved by DP for each value; the study writes which
+    parameter moves which finding, and where its verdict flips."""
     from agents.sensitivity import sensitivity as run
     from agents.sweep import import_ray
 

@@ -30,8 +30,10 @@ def tune_aecms(
         typer.Option("--out", help="Config file to write (default: the shipped aecms.yaml)."),
     ] = None,
 ) -> None:
-    """Tune s0, kp, ki_per_s, kappa_heat and t_margin_k per objective (the stages of
-    agents/aecms_tuning.py) and write them, with how each was found, to the config."""
+    """Tune the A-ECMS parameters per objective and write them to the config.
+
+    s0, kp, ki_per_s, kappa_heat and t_margin_k are found by the stages of
+    agents/aecms_tuning.py and written with how each was found."""
     from agents.aecms_tuning import tune_aecms as run
     from agents.policies.ecms import AECMS_CONFIG
 
