@@ -54,16 +54,17 @@ def mission_observations(p_req, speed, grade, horizons: tuple[int, ...]) -> np.n
 
 def check_bounds(name: str, p_req, speed, grade) -> None:
     """Refuse a mission whose demand, speed or grade exceeds the observation's bounds."""
-    for label, arr, bound in (
-        ("P_req", p_req, P_REQ_BOUND_W),
-        ("speed", speed, SPEED_BOUND_MPS),
-        ("grade", grade, GRADE_BOUND),
+    for label, arr, bound, unit, scale in (
+        ("the demand P_req", p_req, P_REQ_BOUND_W, "kW", 1e-3),
+        ("the speed", speed, SPEED_BOUND_MPS, "km/h", 3.6),
+        ("the grade", grade, GRADE_BOUND, "%", 100.0),
     ):
         k = int(np.argmax(np.abs(arr)))
         if abs(arr[k]) > bound:
             raise ValueError(
-                f"mission {name!r}: {label} = {arr[k]:g} at step {k} exceeds the observation "
-                f"bound {bound:g} (SI) of ExergyHEV-v0"
+                f"mission {name!r}: {label}, {arr[k] * scale:.1f} {unit} at step {k} "
+                f"(t = {k} s), exceeds the observation bound of ExergyHEV-v0, "
+                f"{bound * scale:g} {unit}"
             )
 
 

@@ -262,3 +262,18 @@ def test_replaying_the_dp_optimum_reproduces_it(pts, short_csv, objective):
     np.testing.assert_allclose([i["soc"] for i in rep.infos], sol.soc[1:], rtol=1e-12)
     np.testing.assert_allclose([i["t_gen_c"] for i in rep.infos], sol.t_gen_c[1:], rtol=1e-12)
     np.testing.assert_allclose([i["cost_step"] for i in rep.infos], sol.stage_cost, rtol=1e-12)
+
+
+def test_a_mission_beyond_the_observation_bounds_is_refused_naming_where():
+    """The observation is scaled by declared bounds; a mission past one is refused, not
+    clipped into the observation."""
+    from exms_gym.env_missions import check_bounds
+
+    with pytest.raises(ValueError, match=r"the demand P_req, 6\d\d\.\d kW at step \d+ .*500 kW"):
+        gym.make(exms_gym.ENV_ID, missions="munson-slope", aux_power_kw=600.0)
+    gym.make(exms_gym.ENV_ID, missions="munson-slope", aux_power_kw=40.0)  # within: made
+    # a grade past 30 % is beyond what the motors climb, so no drivable cycle reaches it
+    p, v, g = np.zeros(4), np.full(4, 0.3), np.array([0.0, 0.1, 0.32, 0.0])
+    with pytest.raises(ValueError, match=r"'hill': the grade, 32\.0 % at step 2 \(t = 2 s\).*30 %"):
+        check_bounds("hill", p, v, g)
+    check_bounds("hill", p, v, np.minimum(g, 0.3))
