@@ -22,6 +22,7 @@ from exms_gym.reasons import Reason, reason_name
 
 __all__ = [
     "InfeasibleProblemError",
+    "coarse_grid_error",
     "dead_end_error",
     "describe_reasons",
     "empty_box_error",
@@ -44,6 +45,7 @@ class InfeasibleProblemError(ValueError):
         self.stage = stage
         self.reason = reason
         self.binding = frozenset({reason}) if binding is None else binding
+        self.soc_reach = 0.0  # at a forward dead end: the largest SOC change of the stage
 
 
 def stage_text(model: StageModel, k: int) -> str:
@@ -168,10 +170,43 @@ def dead_end_error(
     if inside is not None:
         reasons[(reasons == Reason.OK) & ~inside] = Reason.SOC_FINAL
     top, text = describe_reasons(reasons, u)
-    return InfeasibleProblemError(
+    err = InfeasibleProblemError(
         f"forward pass: no feasible control at {stage_text(model, k)} from SOC "
         f"{soc_k:.5f}, T_gen {temp_k:.2f} °C; binding: {text}",
         k,
         top,
         frozenset(reason_name(c) for c in np.unique(reasons) if c != Reason.OK),
     )
+    moved = np.abs(np.asarray(s_side.soc_next, float) - soc_k)[s_side.reason == Reason.OK]
+    err.soc_reach = float(moved.max()) if moved.size else 0.0
+    return err
+
+
+def coarse_grid_error(
+    err: InfeasibleProblemError, d_soc: float, backtracks: int = 0
+) -> InfeasibleProblemError:
+    """A forward dead end where T_gen does not bind, said as what it is: the grid's fault.
+
+    Such a problem passed the reachability check (the terminal window can be reached from
+    the initial state within the SOC limits) and the backward pass found a path on the
+    grid; the path at continuous state, steered by the interpolated cost-to-go, still
+    ran into a state from which the window cannot be reached. That is the resolution of
+    the SOC axis, most of all where one stage moves SOC by less than a cell."""
+    cells = ""
+    if 0.0 < err.soc_reach < d_soc:
+        cells = (
+            f"; d_soc = {d_soc:g} is {d_soc / err.soc_reach:.3g} times the largest change of "
+            f"SOC in one stage ({err.soc_reach:.2g}), so the cost-to-go cannot tell one "
+            "stage's move from another"
+        )
+    undone = f" (not avoided by {backtracks} stages of backtracking)" if backtracks else ""
+    out = InfeasibleProblemError(
+        f"the grid is too coarse for this problem: {err}{undone}; the problem passed the "
+        f"reachability check, and its path on the grid does not hold at continuous "
+        f"state{cells}; refine d_soc (the quick grid has 0.001)",
+        err.stage,
+        err.reason,
+        err.binding,
+    )
+    out.soc_reach = err.soc_reach
+    return out

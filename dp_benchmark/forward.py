@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from dp_benchmark.diagnostics import InfeasibleProblemError, dead_end_error
+from dp_benchmark.diagnostics import InfeasibleProblemError, coarse_grid_error, dead_end_error
 from dp_benchmark.grid import GridAxes
 from dp_benchmark.kernels import INFEASIBLE, axis_index_weight, interp_cost_to_go
 from dp_benchmark.problem import StageModel
@@ -135,6 +135,8 @@ def forward_pass(
             # a dead end: undo the previous stage and steer it below this state
             if k == 0 or backtracks >= budget:
                 assert first_error is not None
+                if Reason.T_GEN_HIGH.name not in first_error.binding:
+                    raise coarse_grid_error(first_error, ds, backtracks)
                 if backtracks:
                     hint = ""
                     if {Reason.T_GEN_HIGH.name, Reason.SOC_FINAL.name} <= first_error.binding:

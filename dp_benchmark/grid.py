@@ -124,6 +124,11 @@ def control_axis(p_min_w: float, p_max_w: float, step_w: float) -> np.ndarray:
     """Battery-power axis on multiples of the step (so that P_batt = 0 is a control)."""
     lo = math.ceil(p_min_w / step_w - 1e-9) * step_w
     hi = math.floor(p_max_w / step_w + 1e-9) * step_w
+    if hi - lo < step_w * (1 - 1e-9):
+        raise GridError(
+            f"d_p_batt_w = {step_w:g} W leaves fewer than 2 controls (multiples of the step) "
+            f"in the battery-power range [{p_min_w / 1e3:.1f}, {p_max_w / 1e3:.1f}] kW"
+        )
     return uniform_axis(lo, hi, step_w, "p_batt_w", "d_p_batt_w")
 
 

@@ -63,6 +63,10 @@ TEXT_FILES = {
     "tooshort.csv": _csv(["0,0,0", "0.5,0,0"]),
     "fast.csv": _csv([f"{t},35,0" for t in range(6)]),  # beyond the motors' top speed
     "hill.csv": _csv([f"{t},15,0.15" for t in range(21)]),  # drivable; beyond the genset
+    # 300 s: up to 40 km/h, held, braked to a stop
+    "ramp.csv": _csv(
+        [f"{t},{min(t, 40, 290 - t) / 3.6 if t < 290 else 0:.4f},0" for t in range(300)]
+    ),  # fmt: skip
     # vehicle files
     "drag_inf.yaml": _vehicle("drag_coeff: {value: 0.7,", "drag_coeff: {value: .inf,"),
     "mass_inf.yaml": _vehicle("mass_kg: {value: 13430.0,", "mass_kg: {value: .inf,"),
@@ -91,6 +95,8 @@ TEXT_FILES = {
     "dsoc_nan.yaml": "d_soc: .nan\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
     "dsoc_neg.yaml": "d_soc: -0.001\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
     "dsoc_half.yaml": "d_soc: 0.5\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
+    "dsoc_coarse.yaml": "d_soc: 0.05\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
+    "dpbatt_big.yaml": "d_soc: 0.001\nd_temp_c: 2.0\nd_p_batt_w: 100000.0\n",
     "dsoc_word.yaml": "d_soc: fine\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n",
     "dtemp_bool.yaml": "d_soc: 0.001\nd_temp_c: true\nd_p_batt_w: 1000.0\n",
     "grid_key.yaml": "d_soc: 0.001\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\nd_speed: 1\n",
@@ -190,6 +196,12 @@ CLI_CASES = [
     ("solve-both-sources", "dp solve --mission munson --cycle {tiny_csv} " + DP,
      ["--mission", "--cycle"]),
     ("solve-no-source", "dp solve " + DP, ["--mission", "--cycle"]),
+    ("solve-grid-one-control", SOLVE + " --grid {dpbatt_big_yaml}",
+     ["d_p_batt_w = 100000 W", "fewer than 2 controls", "61.0] kW", "--grid"]),
+    # a feasible problem on a grid too coarse for it: said so, not "infeasible"
+    ("coarse-grid", "dp solve --cycle {ramp_csv} --grid {dsoc_coarse_yaml} " + DP,
+     ["the grid is too coarse", "d_soc = 0.05 is", "largest change of SOC in one stage",
+      "refine d_soc"]),
     ("solve-out-file", "dp solve --cycle {tiny_csv} --out {afile} --no-progress",
      ["is a file", "--out"]),
     ("solve-out-under-file", "dp solve --cycle {tiny_csv} --out {afile}/sub --no-progress",
