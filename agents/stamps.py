@@ -37,6 +37,24 @@ def _read_stamp(file: Path) -> str:
     return str(json.loads(file.read_text())["stamp"])
 
 
+def _read_record(file: Path) -> dict:
+    data = json.loads(file.read_text())
+    if not isinstance(data, dict) or "stamp" not in data:
+        raise ValueError("no stamp in it")
+    return data
+
+
+def _what_differs(stored: dict, inputs: dict[str, object]) -> str:
+    """What a folder's record holds other than ``inputs``: the keys whose values differ,
+    or, where none does, the content of the files and code they name."""
+    now = json.loads(json.dumps(inputs))  # as the record would hold them
+    keys = [k for k in now if stored.get(k) != now[k]]
+    if keys:
+        return "other " + ", ".join(keys)
+    return ("the same inputs by name whose files (a policy, a model, a mission, a grid) or "
+            "model or solver code have changed since")  # fmt: skip
+
+
 def _read_output(file: Path) -> object:
     return json.loads(file.read_text()) if file.suffix == ".json" else pd.read_csv(file)
 
@@ -71,8 +89,13 @@ def resume_folder(out: str | Path, record: str, value: str, inputs: dict[str, ob
     from agents.inputs import resume_dir
 
     file = Path(out) / record
-    ours = resume and load_or_none(file, _read_stamp, f"{what} record") == value
-    holds = "is not empty" + (f" and holds no {what} of these inputs to resume" if resume else "")
+    stored = load_or_none(file, _read_record, f"{what} record") if resume else None
+    ours = stored is not None and stored.get("stamp") == value
+    holds = "is not empty"
+    if resume:
+        holds += f" and holds no {what} of these inputs to resume"
+        if stored is not None:
+            holds += f", but one of {_what_differs(stored, inputs)}"
     folder = resume_dir(out, ours=ours, overwrite=overwrite and not ours, holds=holds)
     text = json.dumps({"stamp": value, **inputs}, indent=2)
     atomic_write(file, lambda f: f.write_text(text))

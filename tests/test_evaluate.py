@@ -169,6 +169,90 @@ def test_a_users_own_policy_runs_beside_the_shipped_ones(short_case, tmp_path, m
     assert pol.act(PolicyInput(0, 0.0, 0.65, 25.0, 1e4))[0] == -1.0
 
 
+ERRING_POLICIES = """
+import numpy as np
+from agents.policies.interface import Policy
+
+
+def late_bug(inp):
+    if inp.k == 3:
+        return {}["gain"]
+    return 0.0
+
+
+def gives_none(inp):
+    return None
+
+
+def gives_text(inp):
+    return "full"
+
+
+def gives_two(inp):
+    return [0.1, 0.2]
+
+
+def too_far(inp):
+    return 1.5
+
+
+class NoBuild(Policy):
+    def __init__(self, pt):
+        raise RuntimeError("needs a map file")
+
+    def act(self, inp):
+        return 0.0
+
+
+class NoReset(Policy):
+    def __init__(self, pt):
+        pass
+
+    def reset(self, *, seed=None):
+        self.k = 1 / 0
+
+    def act(self, inp):
+        return 0.0
+"""
+
+
+@pytest.mark.parametrize(
+    ("name", "said"),
+    [
+        ("late_bug", ["erring.py:late_bug raised KeyError", "at step 3",
+                      "erring.py, line <return {}[>, in late_bug"]),
+        ("gives_none", ["gives_none: returned None at step 0"]),
+        ("gives_text", ["gives_text: action 'full' at step 0 is not a number"]),
+        ("gives_two", ["gives_two: action of 2 values at step 0"]),
+        ("too_far", ["too_far: action [1.5] at step 0 is outside [-1, 1]"]),
+        ("NoBuild", ["erring.py:NoBuild raised RuntimeError: needs a map file when built",
+                     "erring.py, line <raise RuntimeError>, in __init__"]),
+        ("NoReset", ["erring.py:NoReset raised ZeroDivisionError", "on reset",
+                     "erring.py, line <self.k = 1 / 0>, in reset"]),
+    ],
+)  # fmt: skip
+def test_a_users_policy_that_errs_is_stopped_naming_the_step_and_its_line(
+    short_case, tmp_path, name, said
+):
+    """The user's own code, not the bench, is what failed: the message says which line."""
+    from agents.policies.rollout import make_env, simulate
+    from agents.policies.user import load_user_policy
+    from exms_gym.powertrain import Powertrain
+
+    (tmp_path / "erring.py").write_text(ERRING_POLICIES)
+    pt = Powertrain(objective="fuel")
+    with pytest.raises(PolicyError) as err:
+        simulate(load_user_policy(f"{tmp_path}/erring.py:{name}", pt),
+                 make_env(pt, str(short_case / "short.csv")))  # fmt: skip
+    lines = ERRING_POLICIES.splitlines()
+    for text in said:
+        if "line <" in text:  # the number of the file's line that holds <code>
+            code = text[text.index("<") + 1 : text.index(">")]
+            at = next(i for i, line in enumerate(lines, 1) if code in line)
+            text = text.replace(f"<{code}>", str(at))
+        assert text in str(err.value), str(err.value)
+
+
 @pytest.mark.parametrize(
     ("spec", "match"),
     [

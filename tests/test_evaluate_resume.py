@@ -81,14 +81,27 @@ def test_a_folder_of_other_inputs_is_refused_and_overwrite_starts_over(short_cas
     with pytest.raises(InputError, match="holds no evaluation of these inputs") as err:
         _run(short_case, out, policies=["power_follower"])
     assert err.value.argument == "out"
-    # an edited mission is another evaluation too
+    assert "but one of other policies:" in str(err.value)  # what differs, by name
+    # an edited mission is another evaluation too, of the same inputs by name
     edited = tmp_path / "short.csv"
     df = pd.read_csv(short_case / "short.csv")
     df.loc[60, "speed_mps"] += 0.5
     df.to_csv(edited, index=False)
-    with pytest.raises(InputError, match="holds no evaluation"):
+    with pytest.raises(InputError, match="holds no evaluation") as err:
         evaluate(["thermostat"], [str(edited)], ["fuel", "heat_exergy"], out,
                  grid=str(short_case / "grid.yaml"), progress=False, figures=False)  # fmt: skip
+    assert "other missions" in str(err.value)  # another path
+    mine = tmp_path / "mine" / "short.csv"  # an evaluation of a file, then the file edited
+    mine.parent.mkdir()
+    mine.write_bytes((short_case / "short.csv").read_bytes())
+    kept = tmp_path / "kept"
+    evaluate(["thermostat"], [str(mine)], ["fuel"], kept, grid=str(short_case / "grid.yaml"),
+             progress=False, figures=False)  # fmt: skip
+    mine.write_bytes(edited.read_bytes())
+    with pytest.raises(InputError, match="holds no evaluation") as err:
+        evaluate(["thermostat"], [str(mine)], ["fuel"], kept, grid=str(short_case / "grid.yaml"),
+                 progress=False, figures=False)  # fmt: skip
+    assert "the same inputs by name whose files" in str(err.value)
     again = _run(short_case, out, policies=["power_follower"], overwrite=True, resume=False)
     assert set(again.policy) == {"power_follower"}
     assert len(list((out / "runs").glob("*.npz"))) == 2

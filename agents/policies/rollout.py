@@ -18,7 +18,7 @@ from agents.policies.interface import Policy, PolicyError, PolicyInput
 from exms_gym.actions import replay_p_batt
 from exms_gym.powertrain import Powertrain
 
-__all__ = ["METRIC_COLUMNS", "Trajectory", "make_env", "replay", "simulate"]
+__all__ = ["METRIC_COLUMNS", "Trajectory", "checked_action", "make_env", "replay", "simulate"]
 
 METRIC_COLUMNS = ("fuel_kg_s", "x_dest_genset_w", "x_heat_genset_w")
 _KEYS = ("p_req_w", "p_gen_w", "p_batt_w", "p_brake_w", "cost", "fuel_kg_s",
@@ -100,6 +100,31 @@ def _record(name: str, objective: str, start: dict[str, Any], infos: list[dict[s
     )
 
 
+def checked_action(raw: Any, name: str, k: int) -> np.ndarray:
+    """A policy's action at step ``k`` as the environment takes it, float32 of shape (1,).
+
+    Raises:
+        PolicyError: naming the policy, the step and what it returned, for anything but
+            one finite number in [-1, 1] (``None``, text, several numbers, NaN, 1.5).
+    """
+    if raw is None:
+        raise PolicyError(f"{name}: returned None at step {k}; an action is one number in [-1, 1]")
+    try:
+        a = np.asarray(raw, dtype=np.float32).reshape(-1)
+    except (TypeError, ValueError):
+        raise PolicyError(
+            f"{name}: action {raw!r} at step {k} is not a number; an action is one number "
+            "in [-1, 1]"
+        ) from None
+    if a.size != 1:
+        raise PolicyError(
+            f"{name}: action of {a.size} values at step {k}; an action is one number in [-1, 1]"
+        )
+    if not np.isfinite(a[0]) or abs(float(a[0])) > 1.0 + 1e-6:
+        raise PolicyError(f"{name}: action {a} at step {k} is outside [-1, 1]")
+    return a
+
+
 def simulate(policy: Policy, env, *, seed: int | None = None) -> Trajectory:
     """Run ``policy`` for one episode (one mission) of an ``ExergyHEV-v0`` environment.
 
@@ -121,10 +146,8 @@ def simulate(policy: Policy, env, *, seed: int | None = None) -> Trajectory:
     while True:
         inp = PolicyInput(k, float(k), soc, tg, u.p_req_w, 1.0, obs)
         t_act = time.perf_counter()
-        a = np.asarray(policy.act(inp), dtype=np.float32).reshape(-1)
+        a = checked_action(policy.act(inp), policy.name, k)
         act_s += time.perf_counter() - t_act
-        if a.size != 1 or not np.isfinite(a[0]) or abs(float(a[0])) > 1.0 + 1e-6:
-            raise PolicyError(f"{policy.name}: action {a} at step {k} is outside [-1, 1]")
         obs, reward, terminated, truncated, info = env.step(a)
         ret += reward
         acts.append(float(a[0]))
