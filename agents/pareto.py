@@ -38,16 +38,21 @@ def front_weights(pair: tuple[str, str], points: int) -> list[tuple[float, float
     """``points`` weightings (w_a, w_b, canonical objective name) from a alone to b alone.
 
     Raises:
-        ValueError: an unknown or repeated term, or fewer than 2 points.
+        InputError: an unknown or repeated term (``pair``), or fewer than 2 points
+            (``points``).
     """
+    from agents.inputs import InputError
+
     a, b = pair
     for t in pair:
         if t not in OBJECTIVES:
-            raise ValueError(f"--pair: unknown term {t!r}; expected two of {', '.join(OBJECTIVES)}")
+            raise InputError("pair", f"unknown term {t!r}; expected two of {', '.join(OBJECTIVES)}")
     if a == b:
-        raise ValueError(f"--pair: the two terms must differ, got {a!r} twice")
-    if not (isinstance(points, int) and points >= 2):
-        raise ValueError(f"--points must be an integer >= 2, got {points!r}")
+        raise InputError("pair", f"the two terms must differ, got {a!r} twice")
+    if not (isinstance(points, int) and not isinstance(points, bool) and points >= 2):
+        raise InputError(
+            "points", f"the points of a front must be a whole number >= 2, got {points!r}"
+        )
     out = []
     for alpha in np.linspace(0.0, 1.0, points):
         wa, wb = round(1.0 - float(alpha), 12), round(float(alpha), 12)
@@ -91,8 +96,7 @@ def pareto_front(
     from exms_gym.digest import digest
 
     v = checked_vehicle(vehicle)
-    with checked("pair"):
-        weights = front_weights(pair, points)
+    weights = front_weights(pair, points)
     check_out_dir(out, overwrite=True)  # a file, or a folder that cannot be written
     with checked("grid"):
         g = load_grid(grid)
@@ -170,7 +174,7 @@ def _solve_point(mission, cycle, aux_kw, objective: str, costs: str, v: Any, gri
         sol = solve(p.model, load_grid(grid), progress=progress, store_policy=False,
                     checkpoint=ckpt)  # fmt: skip
     except InfeasibleProblemError as err:
-        return {"error": f"infeasible: {err.reason} at stage {err.stage}"}
+        return {"error": f"{err.verdict}: {err.reason} at stage {err.stage}"}
     return dict(p.results(sol)[1])
 
 

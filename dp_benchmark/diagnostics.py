@@ -46,6 +46,12 @@ class InfeasibleProblemError(ValueError):
         self.reason = reason
         self.binding = frozenset({reason}) if binding is None else binding
         self.soc_reach = 0.0  # at a forward dead end: the largest SOC change of the stage
+        self.coarse_grid = False  # the grid's fault, not the problem's (coarse_grid_error)
+
+    @property
+    def verdict(self) -> str:
+        """One word for tables: ``infeasible``, or ``grid too coarse``."""
+        return "grid too coarse" if self.coarse_grid else "infeasible"
 
 
 def stage_text(model: StageModel, k: int) -> str:
@@ -208,5 +214,5 @@ def coarse_grid_error(
         err.reason,
         err.binding,
     )
-    out.soc_reach = err.soc_reach
+    out.soc_reach, out.coarse_grid = err.soc_reach, True
     return out

@@ -567,3 +567,16 @@ def test_the_api_refuses(ctx, call, error, names):
     assert "\n" not in message, message
     for name in names:
         assert name in message, message
+
+
+def test_a_front_on_a_grid_too_coarse_says_so_point_by_point(files, tmp_path):
+    """The refusal of each point is recorded as the grid's, not as an infeasible mission."""
+    from agents.pareto import pareto_front
+
+    df = pareto_front(tmp_path / "front", cycle=files["ramp_csv"], pair=("fuel", "heat_exergy"),
+                      points=2, grid=files["dsoc_coarse_yaml"], log=lambda _: None)  # fmt: skip
+    assert len(df) == 2
+    assert all(e.startswith("grid too coarse: ") for e in df["error"]), list(df["error"])
+    ok = pareto_front(tmp_path / "quick", cycle=files["ramp_csv"], pair=("fuel", "heat_exergy"),
+                      points=2, grid="quick", log=lambda _: None)  # fmt: skip
+    assert (ok["error"].fillna("") == "").all() and ok["fuel_kg"].notna().all()

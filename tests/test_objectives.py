@@ -166,10 +166,13 @@ def test_the_front_on_munson_slope_is_monotone(tmp_path):
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (["--pair", "fuel,speed"], "unknown term 'speed'"),
+        (
+            ["--pair", "fuel,speed"],
+            "unknown term 'speed'; expected two of fuel, exergy_destruction, heat_exergy (--pair)",
+        ),
         (["--pair", "fuel"], "two terms"),
-        (["--pair", "fuel,fuel"], "must differ"),
-        (["--points", "1"], "--points must be an integer >= 2"),
+        (["--pair", "fuel,fuel"], "must differ, got 'fuel' twice (--pair)"),
+        (["--points", "1"], "must be a whole number >= 2, got 1 (--points)"),
         (["--grid", "fast"], "--grid"),
         (["--mission", "munsonn"], "munsonn"),
     ],

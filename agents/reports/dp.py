@@ -187,5 +187,5 @@ def table3_markdown(
             f"{s['fuel_kg']:.3f} | {s['exergy_destruction_mj']:.2f} | {s['heat_exergy_mj']:.2f} |"
         )
     for objective, err in refused.items():
-        lines.append(f"| {objective} | infeasible ({err.reason} at stage {err.stage}) | | | | |")
+        lines.append(f"| {objective} | {err.verdict} ({err.reason} at stage {err.stage}) | | | | |")
     return "\n".join(lines) + "\n"
