@@ -340,6 +340,9 @@ CLI_CASES = [
     ("train-config-list", TRAIN + " --config {grid_list_yaml}", ["ExergyHEV-v0", "--config"]),
     ("train-out-file", TRAIN.replace("{new}", "{afile}"), ["is a file", "--out"]),
     ("train-out-full", TRAIN.replace("{new}", "{full}"), ["--overwrite", "--out"]),
+    # exms tune-aecms: checked before any tuning run
+    ("tune-objective", "tune-aecms --objectives fuel;speed --out {new}.yaml",
+     ["'speed'", "--objectives"]),
     # exms reproduce
     ("reproduce-grid", "reproduce --out {new} --grid fast", ["'fast'", "--grid"]),
     ("reproduce-horizon-zero", "reproduce --out {new} --horizon-s 0", ["--horizon-s"]),
