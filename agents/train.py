@@ -120,6 +120,41 @@ def load_hyperparams(algo: str, path: str | Path | None = None, env_id: str = EN
 
 
 # --- environments ----------------------------------------------------------------------
+def planned_steps(model: Any, total: int) -> int:
+    """The environment steps ``model.learn(total)`` makes: whole rollouts of ``n_steps``
+    on every environment for an on-policy algorithm (PPO), whole vector steps otherwise."""
+    n_envs = int(model.n_envs)
+    chunk = int(getattr(model, "n_steps", 1)) * n_envs
+    return -(-int(total) // chunk) * chunk
+
+
+class _Progress(BaseCallback):
+    """SB3's progress bar, counting to the steps the run makes (a PPO run of 4,096 steps on
+    4 environments makes one rollout of 8,192, which SB3's own bar shows as 8,192/4,096)."""
+
+    def __init__(self, planned: int):
+        super().__init__()
+        self.planned = planned
+
+    def _on_training_start(self) -> None:
+        import warnings
+
+        from tqdm import TqdmExperimentalWarning  # type: ignore[import-untyped]
+        from tqdm.rich import tqdm  # type: ignore[import-untyped]
+
+        with warnings.catch_warnings():  # tqdm's rich bar calls itself experimental
+            warnings.simplefilter("ignore", TqdmExperimentalWarning)
+            self.bar = tqdm(total=self.planned)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.refresh()
+        self.bar.close()
+
+
 def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None,
                    amap: action_maps.ActionMap | None = None):  # fmt: skip
     """``n_envs`` single environments in a ``DummyVecEnv``, each seeded seed + rank."""
@@ -310,11 +345,12 @@ def train(
         gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", amap)
         callbacks.append(gap_cb)
 
+    if progress_bar:
+        callbacks.append(_Progress(planned_steps(model, total)))
     t0 = time.perf_counter()
     steps0 = model.num_timesteps
     model.learn(total_timesteps=total, callback=CallbackList(callbacks),
-                progress_bar=progress_bar, reset_num_timesteps=not resume,
-                tb_log_name=f"{algo}-{objective}")  # fmt: skip
+                reset_num_timesteps=not resume, tb_log_name=f"{algo}-{objective}")  # fmt: skip
     train_s = time.perf_counter() - t0
     steps = model.num_timesteps - steps0
     model.save(model_file)

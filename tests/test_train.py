@@ -93,6 +93,31 @@ def test_train_save_load_evaluate_resume_and_determinism(setup):
     assert more["timesteps"] > meta["timesteps"]
 
 
+def test_the_progress_bar_counts_to_the_steps_the_run_makes(setup, monkeypatch):
+    """PPO makes whole rollouts (n_steps on each of n_envs): 200 steps asked are 256 made,
+    and the bar ends at 256 of 256 (SB3's own bar showed 256/200)."""
+    from types import SimpleNamespace
+
+    import agents.train as tr
+
+    ppo, sac = SimpleNamespace(n_envs=2, n_steps=64), SimpleNamespace(n_envs=2)
+    assert [tr.planned_steps(ppo, t) for t in (1, 128, 129, 200)] == [128, 128, 256, 256]
+    assert [tr.planned_steps(sac, t) for t in (1, 100, 101)] == [2, 100, 102]
+    seen = {}
+    end = tr._Progress._on_training_end
+
+    def record(self):
+        seen.update(total=self.bar.total, n=self.bar.n)
+        end(self)
+
+    monkeypatch.setattr(tr._Progress, "_on_training_end", record)
+    meta = train("ppo", "fuel", setup / "bar", missions=[str(setup / "short.csv")], seed=3,
+                 hyperparams=setup / "ppo.yaml", eval_freq=0, progress_bar=True,
+                 tensorboard=False, checkpoint_freq=0, timesteps=200)  # fmt: skip
+    assert meta["timesteps"] == 256
+    assert seen == {"total": 256, "n": 256}
+
+
 def test_bad_arguments_are_refused(setup):
     with pytest.raises(TrainError, match="objective"):
         train("ppo", "speed", setup / "x", hyperparams=setup / "ppo.yaml")
