@@ -71,3 +71,15 @@ def test_the_command_shows_its_own_warnings_as_one_line(tmp_path, monkeypatch, c
     assert err.startswith("warning: ") and err.count("\n") == 1, err
     assert "coarse.csv: resampled to 1 s" in err, err
     assert "UserWarning" not in err and ".py:" not in err, err
+
+
+def test_version_names_the_package_and_the_code_digests():
+    from dp_benchmark.source import source_digest
+    from exms_gym import __version__
+    from exms_gym.maps import model_version
+
+    result = CliRunner().invoke(app, ["--version"])
+    assert result.exit_code == 0, result.output
+    assert result.output.strip() == (
+        f"exms {__version__} (model {model_version()}, DP solver {source_digest()})"
+    )

@@ -24,6 +24,33 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
+
+
+def _version(shown: bool) -> None:
+    if not shown:
+        return
+    from dp_benchmark.source import source_digest
+    from exms_gym import __version__
+    from exms_gym.maps import model_version
+
+    typer.echo(f"exms {__version__} (model {model_version()}, DP solver {source_digest()})")
+    raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: bool = typer.Option(
+        False,
+        "--version",
+        callback=_version,
+        is_eager=True,
+        help="Show the version and the digests of the code of the model and of the DP "
+        "solver, and exit.",
+    ),
+) -> None:
+    """Exergy management of a series hybrid electric truck: maps, missions, DP, policies."""
+
+
 app.add_typer(missions_cmd.app, name="missions")
 app.add_typer(dp_cmd.app, name="dp")
 dp_cmd.app.command("convergence")(convergence_cmd.convergence)
