@@ -433,9 +433,11 @@ def _show(cells: list[list[PlannedRun]], results: dict[str, RunResult], shown: s
 def _progress_line(r: dict[str, Any]) -> str:
     """One run in a line: its corrected objective, its gap with the reference's own error,
     and a flag where it did not sustain the charge or broke a limit."""
+    gap = r["gap_to_dp_pct"]
     text = (f"{r['mission']:>20} {r['objective']:>18} {r['policy']:>15}: "
-            f"{r['objective_value_soc_corrected']:.4f}, gap {r['gap_to_dp_pct']:+.2f} %")  # fmt: skip
-    if np.isfinite(r["dp_reference_error_pct"]):
+            f"{r['objective_value_soc_corrected']:.4f}, "
+            + (f"gap {gap:+.2f} %" if np.isfinite(gap) else "no gap (no DP reference)"))  # fmt: skip
+    if np.isfinite(gap) and np.isfinite(r["dp_reference_error_pct"]):
         text += f" (reference ±{r['dp_reference_error_pct']:.2f} %)"
     text += f", {r['ms_per_step']:.2f} ms/step"
     if not r["charge_sustaining"]:

@@ -271,3 +271,19 @@ def test_a_bad_user_policy_is_refused_with_what_is_wrong(tmp_path, spec, match):
     (tmp_path / "broken.py").write_text("x = 1 / 0\n")
     with pytest.raises(PolicyError, match=match):
         load_user_policy(spec.format(dir=tmp_path), Powertrain(objective="fuel"))
+
+
+def test_a_runs_progress_line_says_its_gap_only_where_there_is_a_reference():
+    from agents.evaluate import _progress_line
+
+    row = {"mission": "munson", "objective": "fuel", "policy": "aecms",
+           "objective_value_soc_corrected": 1.8851, "gap_to_dp_pct": 0.0312,
+           "dp_reference_error_pct": 0.0101, "ms_per_step": 0.21, "charge_sustaining": True,
+           "soc_deviation": 0.004, "infeasible_steps": 0}  # fmt: skip
+    line = _progress_line(row)
+    assert "1.8851, gap +0.03 % (reference ±0.01 %), 0.21 ms/step" in line
+    assert "NOT" not in line and "infeasible" not in line
+    alone = _progress_line({**row, "gap_to_dp_pct": float("nan"), "charge_sustaining": False,
+                            "soc_deviation": 0.034, "infeasible_steps": 2})  # fmt: skip
+    assert "nan" not in alone and "no gap (no DP reference)" in alone
+    assert "NOT charge-sustaining (SOC_f - SOC_0 = +0.034); 2 infeasible steps" in alone
