@@ -326,6 +326,10 @@ def train(
         model = cls(hp["policy"], venv, seed=seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if tensorboard else None, **kwargs)  # fmt: skip
 
+    if not tensorboard:  # SB3 would make an empty log folder in the temporary folder per run
+        from stable_baselines3.common.logger import Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[]))
     callbacks: list[BaseCallback] = []
     ckpt = checkpoint_freq if checkpoint_freq is not None else max(total // 4, 1)
     if ckpt > 0:

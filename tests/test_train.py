@@ -95,7 +95,8 @@ def test_train_save_load_evaluate_resume_and_determinism(setup):
 
 def test_the_progress_bar_counts_to_the_steps_the_run_makes(setup, monkeypatch):
     """PPO makes whole rollouts (n_steps on each of n_envs): 200 steps asked are 256 made,
-    and the bar ends at 256 of 256 (SB3's own bar showed 256/200)."""
+    and the bar ends at 256 of 256 (SB3's own bar showed 256/200). Without tensorboard the
+    run leaves no empty SB3 log folder in the temporary folder."""
     from types import SimpleNamespace
 
     import agents.train as tr
@@ -111,11 +112,17 @@ def test_the_progress_bar_counts_to_the_steps_the_run_makes(setup, monkeypatch):
         end(self)
 
     monkeypatch.setattr(tr._Progress, "_on_training_end", record)
+    import tempfile
+
+    scratch = setup / "scratch"  # where SB3 makes a log folder unless given a logger
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     meta = train("ppo", "fuel", setup / "bar", missions=[str(setup / "short.csv")], seed=3,
                  hyperparams=setup / "ppo.yaml", eval_freq=0, progress_bar=True,
                  tensorboard=False, checkpoint_freq=0, timesteps=200)  # fmt: skip
     assert meta["timesteps"] == 256
     assert seen == {"total": 256, "n": 256}
+    assert not list(scratch.glob("SB3-*"))  # no tensorboard asked: no log folder of SB3
 
 
 def test_bad_arguments_are_refused(setup):
