@@ -5,7 +5,8 @@ the constraint that binds there (a :class:`exms_gym.reasons.Reason` name), with 
 ranges over which each constraint binds. The reachability bounds
 (:mod:`dp_benchmark.reachability`) raise it before the backward pass, the backward pass
 (:func:`empty_box_error`) at a stage whose whole box is infeasible, the forward pass
-(:func:`dead_end_error`) at a state without a feasible control.
+(:func:`dead_end_error`) at a state without a feasible control, which, where T_gen does
+not bind, is the grid's fault and said so (:func:`coarse_grid_error`).
 """
 
 from __future__ import annotations
