@@ -134,6 +134,23 @@ def _read_frame(path: Path, max_rows: int) -> pd.DataFrame:
                            "gzip-compressed CSV") from None  # fmt: skip
 
 
+def _header_hint(unknown: list[str]) -> str:
+    """What an unknown header most likely is: another separator, a comment line, a name
+    in other letter case."""
+    first = unknown[0]
+    for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
+        if sep in first:
+            return (f"; the header reads as one column {first!r}: columns are separated by "
+                    f"commas, not {name}")  # fmt: skip
+    if first.startswith("#"):
+        return "; the first line must be the header: comment lines are not read"
+    lower = {k.lower(): k for k in _KNOWN}
+    cased = [f"{c!r} for {lower[c.lower()]!r}" for c in unknown if c.lower() in lower]
+    if cased:
+        return f"; names are in lower case: {', '.join(cased)}"
+    return ""
+
+
 def read_cycle_csv(path: str | Path, max_rows: int | None = None) -> CycleData:
     """Read, validate and convert a cycle CSV; see the module docstring for the rules.
 
@@ -157,7 +174,7 @@ def read_cycle_csv(path: str | Path, max_rows: int | None = None) -> CycleData:
         raise MissionError(
             f"{file}: unknown column(s) {unknown}; accepted: time_s, one of "
             f"{sorted(_SPEED_UNITS)}, optionally one of {sorted(_GRADE_UNITS)} and one of "
-            f"{sorted(_AUX_UNITS)}"
+            f"{sorted(_AUX_UNITS)}{_header_hint(unknown)}"
         )
     if len(set(columns)) != len(columns):
         raise MissionError(f"{file}: duplicated column names in the header {columns}")
