@@ -45,6 +45,9 @@ def test_every_table_is_complete(report):
             assert len(cells) == width
     for heading in ("vehicle", "missions", "Dynamic Programming", "findings", "Table 3"):
         assert heading in text
+    # the grid in the page's lead as a reader takes it in, not as a JSON record
+    lead = re.search(r"<p class='lead'>(.*?)</p>", text, flags=re.S).group(1)
+    assert "(ΔSOC 0.001, ΔT_gen 2 °C, ΔP_batt 1 kW: 401 × " in lead and "{" not in lead, lead
 
 
 def test_rerun_skips_what_is_up_to_date(report):

@@ -10,7 +10,6 @@ folder (``missions/``, ``maps/``, ``dp/<mission>/``, ``pareto/``).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -205,6 +204,15 @@ def gap_matrices(results: pd.DataFrame) -> dict[str, tuple[list[str], list[list[
     return out
 
 
+def _grid_text(g: dict[str, Any]) -> str:
+    """A grid's steps and sizes as a reader takes them in, from a DP summary's ``grid``."""
+    if not g:
+        return ""
+    return (f" (ΔSOC {g['d_soc']:g}, ΔT_gen {g['d_temp_c']:g} °C, ΔP_batt "
+            f"{g['d_p_batt_w'] / 1e3:g} kW: {g['n_soc']} × {g['n_temp']} states, "
+            f"{g['n_control']} controls, {g['n_stages']} stages)")  # fmt: skip
+
+
 def _duration(seconds: float) -> str:
     if seconds < 120:
         return html.quantity(seconds, "s", with_unit=True)
@@ -338,7 +346,7 @@ def write_index(
         "<h1>exms — exergy management strategies, reproduced</h1>",
         f"<p class='lead'>Pozzato <i>et al.</i>, ASME JDSMC, DOI 10.1115/1.4063610. Vehicle "
         f"profiles: <b>{html.escape(', '.join(p.name for p in profiles))}</b>; DP grid "
-        f"<b>{html.escape(grid)}</b> ({html.escape(json.dumps(g))}); "
+        f"<b>{html.escape(grid)}</b>{html.escape(_grid_text(g))}; "
         + (f"missions cut to their first {horizon_s} s; " if horizon_s else "whole missions; ")
         + f"built in {_duration(wall_s)} on "
         f"{html.escape(mach)}.</p>",
