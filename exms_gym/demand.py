@@ -31,6 +31,7 @@ from exms_gym.config import VehicleBodyConfig, VehicleConfig
 from exms_gym.missions.mission import FloatArray, Mission, MissionInfeasibleError
 
 __all__ = [
+    "STAT_LABELS",
     "Demand",
     "MissionInfeasibleError",
     "compute_demand",
@@ -157,6 +158,32 @@ def compute_demand(mission: Mission, cfg: VehicleConfig) -> Demand:
         motor_count=n,
         dt_s=mission.dt_s,
     )
+
+
+#: what each figure of :func:`summarize` is, in words (its unit is its key's ending)
+STAT_LABELS = {
+    "duration_s": "duration",
+    "distance_km": "distance",
+    "elevation_m": "net elevation",
+    "mean_speed_kmh": "mean speed",
+    "mean_p_wheel_kw": "mean wheel power",
+    "mean_traction_p_wheel_kw": "mean wheel power in traction",
+    "peak_p_wheel_kw": "peak wheel power",
+    "min_p_wheel_kw": "least wheel power",
+    "energy_wheel_traction_mj": "energy at the wheels (traction)",
+    "energy_wheel_braking_mj": "braking energy at the wheels",
+    "energy_regen_mj": "regenerated energy (electrical)",
+    "energy_mech_brake_mj": "mechanical brakes",
+    "energy_motor_loss_mj": "motor losses",
+    "energy_aux_mj": "auxiliary energy",
+    "energy_req_mj": "electrical demand P_req: energy",
+    "mean_p_req_kw": "P_req, mean",
+    "peak_p_req_kw": "P_req, peak",
+    "min_p_req_kw": "P_req, least",
+    "t_mot_max_c": "motor temperature, max",
+    "x_dest_mot_mj": "motors' exergy destruction |X_dest,mot|",
+    "x_heat_mot_mj": "motors' heat exergy X_heat,mot",
+}
 
 
 def summarize(mission: Mission, cfg: VehicleConfig) -> dict[str, Any]:

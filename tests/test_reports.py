@@ -168,12 +168,25 @@ def test_the_mission_table_gives_each_quantity_its_unit():
     from agents.reports.paper import mission_table
 
     rows = mission_table({"a": {"duration_s": 1800, "distance_km": 15.7412, "elevation_m": -0.0018,
-                                "t_mot_max_c": 45.123, "energy_req_mj": 31.75321}})  # fmt: skip
+                                "t_mot_max_c": 45.123, "energy_req_mj": 31.75321,
+                                "new_figure_kw": 2.5}})  # fmt: skip
     assert rows.to_dict("records") == [
         {"quantity": "duration [s]", "a": "1800"}, {"quantity": "distance [km]", "a": "15.7"},
-        {"quantity": "elevation [m]", "a": "0.0"}, {"quantity": "t mot max [°C]", "a": "45.1"},
-        {"quantity": "energy req [MJ]", "a": "31.75"},
+        {"quantity": "net elevation [m]", "a": "0.0"},
+        {"quantity": "motor temperature, max [°C]", "a": "45.1"},
+        {"quantity": "electrical demand P_req: energy [MJ]", "a": "31.75"},
+        {"quantity": "new figure [kW]", "a": "2.50"},  # a figure without a label: its key
     ]  # fmt: skip
+
+
+def test_every_figure_of_a_mission_has_a_label():
+    from exms_gym.config import load_vehicle_config
+    from exms_gym.demand import STAT_LABELS, summarize
+    from exms_gym.missions import load_mission
+
+    figures = {k for k in summarize(load_mission("munson"), load_vehicle_config()) if k
+               not in ("name", "infeasible")}  # fmt: skip
+    assert figures == set(STAT_LABELS)
 
 
 def test_reports_import_no_evaluator_runner_or_cli():

@@ -67,7 +67,7 @@ def show(
     from rich.markup import escape
     from rich.table import Table
 
-    from exms_gym.demand import summarize
+    from exms_gym.demand import STAT_LABELS, summarize
 
     with refusing():
         m, cfg = _load(mission, aux_kw, vehicle, plot)
@@ -79,26 +79,25 @@ def show(
     table = Table(show_header=True)
     table.add_column("quantity")
     table.add_column("value", justify="right")
+    label = STAT_LABELS
     rows = [
-        ("duration", f"{s['duration_s']:.0f} s ({s['duration_s'] / 60:.1f} min)"),
-        ("distance", f"{s['distance_km']:.2f} km"),
-        ("net elevation", f"{s['elevation_m']:.2f} m"),
-        ("mean speed", f"{s['mean_speed_kmh']:.1f} km/h"),
-        ("mean wheel power", f"{s['mean_p_wheel_kw']:.1f} kW"),
-        ("peak wheel power", f"{s['peak_p_wheel_kw']:.1f} kW"),
-        ("energy at the wheels (traction)", f"{s['energy_wheel_traction_mj']:.2f} MJ"),
-        ("braking energy at the wheels", f"{s['energy_wheel_braking_mj']:.2f} MJ"),
-    ]
+        (label["duration_s"], f"{s['duration_s']:.0f} s ({s['duration_s'] / 60:.1f} min)"),
+        (label["distance_km"], f"{s['distance_km']:.2f} km"),
+        (label["elevation_m"], f"{s['elevation_m']:.2f} m"),
+        (label["mean_speed_kmh"], f"{s['mean_speed_kmh']:.1f} km/h"),
+        (label["mean_p_wheel_kw"], f"{s['mean_p_wheel_kw']:.1f} kW"),
+        (label["peak_p_wheel_kw"], f"{s['peak_p_wheel_kw']:.1f} kW"),
+        *((label[k], f"{s[k]:.2f} MJ") for k in ("energy_wheel_traction_mj",
+                                                  "energy_wheel_braking_mj")),
+    ]  # fmt: skip
     if s["infeasible"] is None:
         rows += [
-            ("regenerated energy (electrical)", f"{s['energy_regen_mj']:.2f} MJ"),
-            ("mechanical brakes", f"{s['energy_mech_brake_mj']:.2f} MJ"),
-            ("motor losses", f"{s['energy_motor_loss_mj']:.2f} MJ"),
-            ("auxiliary energy", f"{s['energy_aux_mj']:.2f} MJ"),
-            ("electrical demand P_req: energy", f"{s['energy_req_mj']:.2f} MJ"),
+            *((label[k], f"{s[k]:.2f} MJ") for k in ("energy_regen_mj", "energy_mech_brake_mj",
+                                                      "energy_motor_loss_mj", "energy_aux_mj",
+                                                      "energy_req_mj")),
             ("P_req mean / peak", f"{s['mean_p_req_kw']:.1f} / {s['peak_p_req_kw']:.1f} kW"),
-            ("motor temperature, max", f"{s['t_mot_max_c']:.1f} C"),
-        ]
+            (label["t_mot_max_c"], f"{s['t_mot_max_c']:.1f} °C"),
+        ]  # fmt: skip
     for row in rows:
         table.add_row(*row)
     console.print(table)

@@ -25,6 +25,7 @@ from agents.reports.kept_study import KeptStudy, kept_study_section
 from agents.reports.leaderboard import RANKING_RULE, gap_color, leaderboard, leaderboard_html
 from agents.reports.plotting import STRATEGY_LABEL
 from agents.reports.totals import NOT_EVALUABLE
+from exms_gym.demand import STAT_LABELS
 from exms_gym.objectives import OBJECTIVES, report_unit
 
 __all__ = [
@@ -113,7 +114,8 @@ def mission_table(stats: Mapping[str, Mapping[str, float]]) -> pd.DataFrame:
     for key in keys:
         unit = next((u for end, u in _STAT_UNITS if key.endswith(end)), None)
         name = key[: -len(next(e for e, u in _STAT_UNITS if u == unit))] if unit else key
-        row: dict[str, str] = {"quantity": f"{name.replace('_', ' ')} [{unit}]" if unit else name}
+        name = STAT_LABELS.get(key, name.replace("_", " "))
+        row: dict[str, str] = {"quantity": f"{name} [{unit}]" if unit else name}
         for m, s in stats.items():
             row[m] = html.quantity(s.get(key), unit)
         rows.append(row)
