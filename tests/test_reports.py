@@ -198,3 +198,12 @@ def test_reports_import_no_evaluator_runner_or_cli():
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_figure_is_captioned_by_what_it_shows():
+    from agents.reports.paper import _caption
+
+    assert (
+        _caption("fig07_map_fuel") == "Fig. 7 — the genset's efficiency and the EMS operating line"
+    )
+    assert _caption("fig99_new_plot") == "Fig. 99 — new plot"  # none written: the name's words

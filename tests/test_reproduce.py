@@ -28,6 +28,14 @@ def test_every_figure_of_the_report_exists(report):
     for src in sources:
         assert (out / src).is_file(), src
         assert (out / src).stat().st_size > 5000, src
+    # each captioned by what it shows, not by the words of its file name
+    import html
+
+    for src, caption in re.findall(r'<img src="([^"]+)" alt="[^"]*"><figcaption>(.*?)<', text):
+        head, _, rest = src.rsplit("/", 1)[-1].removesuffix(".png").partition("_")
+        if head.startswith("fig"):
+            shown = html.unescape(caption).partition(" — ")[2]
+            assert shown and not shown.startswith(rest.replace("_", " ")), (src, caption)
 
 
 def test_every_table_is_complete(report):

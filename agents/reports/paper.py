@@ -221,11 +221,31 @@ def _duration(seconds: float) -> str:
     return html.quantity(seconds / 60, "min", with_unit=True)
 
 
+#: what a figure shows, by the end of its file name (``fig07_map_fuel`` → ``map_fuel``)
+_SHOWS = {
+    "r0_cell": "the cell's internal resistance R0 over SOC",
+    "ocv_cell": "the cell's open-circuit voltage over SOC",
+    "gen_efficiency": "the generator's efficiency over speed and torque",
+    "gen_exergy_destruction": "the generator's exergy destruction over speed and torque",
+    "map_fuel": "the genset's efficiency and the EMS operating line",
+    "map_exergy_destruction": "the genset's exergy destruction and the ExMS 1 line",
+    "map_heat_exergy": "the genset's heat exergy and the ExMS 2 line",
+    "fit_fuel": "the fuel rate along the EMS line and its polynomial fit",
+    "fit_exergy_destruction": "the exergy destruction along the ExMS 1 line and its fit",
+    "fit_heat_exergy": "the heat exergy along the ExMS 2 line and its fit",
+    "t_cyl": "the in-cylinder gas temperature over the engine's map",
+    "power_split": "the power split of the three strategies",
+    "states": "SOC and T_gen of the three strategies",
+    "cumulative": "the fuel, exergy destruction and heat exergy summed over the mission",
+}
+
+
 def _caption(stem: str) -> str:
-    """A figure's caption from its file name: ``fig02_r0_cell`` → ``Fig. 2 — r0 cell``."""
+    """A figure's caption from its file name: ``fig02_r0_cell`` → ``Fig. 2 — the cell's
+    internal resistance R0 over SOC`` (the name's words where :data:`_SHOWS` has none)."""
     head, _, rest = stem.partition("_")
     if head.startswith("fig") and head[3:].isdigit():
-        return f"Fig. {int(head[3:])} — {rest.replace('_', ' ')}"
+        return f"Fig. {int(head[3:])} — {_SHOWS.get(rest, rest.replace('_', ' '))}"
     return stem.replace("_", " ")
 
 
@@ -355,7 +375,7 @@ def write_index(
         *_summary(out, found, fronts),
         "<h2>1. The missions (Fig. 13)</h2>",
         html.table(mission_table(first.mission_stats)),
-        *[_img(out / "missions" / f"fig13_{m}.png", out, f"Fig. 13 — {m}") for m in missions],
+        *[_img(out / "missions" / f"fig13_{m}.png", out, f"Fig. 13 — speed, grade and power of {m}") for m in missions],
         "<h2>2. Component maps and operating lines (Figs. 2–5, 7–12, 26)</h2>",
         html.table(pd.DataFrame(fit_rows)),
         *[_img(p, out, _caption(p.stem)) for p in sorted((out / "maps").glob("fig*.png"))],
