@@ -70,7 +70,7 @@ from dp_benchmark.backward import backward_pass, terminal_slope
 from dp_benchmark.checkpoint import BackwardCheckpoint, Checkpointing, problem_key
 from dp_benchmark.diagnostics import InfeasibleProblemError
 from dp_benchmark.forward import forward_pass
-from dp_benchmark.grid import DPGrid, GridAxes, make_axes
+from dp_benchmark.grid import DPGrid, GridAxes, load_grid, make_axes
 from dp_benchmark.problem import StageModel
 from dp_benchmark.reachability import reachable_box
 from dp_benchmark.tables import soc_tables
@@ -134,7 +134,7 @@ class DPSolution:
 
 def solve(
     model: StageModel,
-    grid: DPGrid | GridAxes,
+    grid: DPGrid | GridAxes | str | Path,
     *,
     progress: bool = False,
     store_policy: bool = True,
@@ -149,7 +149,8 @@ def solve(
     Args:
         model: the stage model (:class:`~dp_benchmark.problem.PowertrainStageModel` or
             :class:`~dp_benchmark.problem.TableStageModel`).
-        grid: a :class:`DPGrid` (bounds resolved against the model) or ready axes.
+        grid: a :class:`DPGrid` (bounds resolved against the model), ready axes, or a
+            grid's name or YAML file (:func:`dp_benchmark.grid.load_grid`).
         progress: show a progress bar with stages per second and the time left.
         store_policy: keep the uint16 policy of every stage (not needed by the forward
             pass, which re-minimizes; ``False`` saves 2 bytes per state and stage).
@@ -173,6 +174,13 @@ def solve(
         SolveInterrupted: interrupted with a ``checkpoint``, the completed stages saved.
     """
     t_setup = time.perf_counter()
+    if isinstance(grid, str | Path):
+        grid = load_grid(grid)
+    if not isinstance(grid, DPGrid | GridAxes):
+        raise TypeError(
+            f"grid must be a DPGrid, GridAxes, or a grid's name or file (quick, reference, "
+            f"paper, FILE.yaml), got {type(grid).__name__}"
+        )
     axes = grid if isinstance(grid, GridAxes) else make_axes(grid, model)
     n = model.n_stages
     n_u = axes.shape[2]

@@ -234,3 +234,22 @@ def test_unsustainable_window_is_refused_with_stage_and_constraint():
         solve(m, DPGrid(0.002, 5.0, 4000.0))
     assert "charge" in str(err.value)
     assert err.value.reason != "OK"
+
+
+def test_a_grid_is_given_as_an_object_a_name_or_a_file(tmp_path):
+    """``solve(model, "quick")`` is ``solve(model, load_grid("quick"))``; anything else is
+    refused with what a grid may be."""
+    from dp_benchmark.grid import load_grid
+    from dp_benchmark.problem import PowertrainStageModel
+    from exms_gym.powertrain import Powertrain
+
+    model = PowertrainStageModel(Powertrain(objective="fuel"), np.full(30, 2.0e4))
+    by_object = solve(model, load_grid("quick"))
+    file = tmp_path / "grid.yaml"
+    file.write_text("d_soc: 0.001\nd_temp_c: 2.0\nd_p_batt_w: 1000.0\n")
+    for grid in ("quick", file, str(file)):
+        again = solve(model, grid)
+        assert again.forward_cost == by_object.forward_cost
+        assert np.array_equal(again.p_batt_w, by_object.p_batt_w)
+    with pytest.raises(TypeError, match="grid must be a DPGrid, GridAxes, or a grid's name"):
+        solve(model, None)
