@@ -27,7 +27,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -115,11 +116,27 @@ class StepResult:
         return self.reason == 0
 
 
+def _vehicle_config(cfg: Any) -> VehicleConfig:
+    """The configuration ``cfg`` names (see :class:`Powertrain`)."""
+    if cfg is None:
+        return load_vehicle_config()
+    if isinstance(cfg, VehicleConfig):
+        return cfg
+    from exms_gym.profiles import Vehicle, load_vehicle
+
+    if not isinstance(cfg, Vehicle | str | Path):
+        raise TypeError(f"cfg must be a VehicleConfig, a Vehicle, a profile name or a vehicle "
+                        f"YAML file, got {type(cfg).__name__}")  # fmt: skip
+    return load_vehicle(cfg).cfg
+
+
 class Powertrain:
     """The series-HEV powertrain for one objective and one cost representation.
 
     Args:
-        cfg: the vehicle (default: the M-ATV of ``configs/vehicle/m_atv.yaml``).
+        cfg: the vehicle: a :class:`~exms_gym.config.VehicleConfig`, a
+            :class:`~exms_gym.profiles.Vehicle`, a profile's name (``"m_atv-paper"``) or a
+            vehicle YAML file (default: the M-ATV of ``configs/vehicle/m_atv.yaml``).
         objective: ``"fuel"``, ``"exergy_destruction"`` or ``"heat_exergy"``.
         costs: ``"poly"`` (polynomial fits, §3.5) or ``"table"`` (raw operating-line tables).
         maps: prebuilt genset maps (default: loaded from the cache, built if missing).
@@ -127,12 +144,12 @@ class Powertrain:
 
     def __init__(
         self,
-        cfg: VehicleConfig | None = None,
+        cfg: Any = None,
         objective: str | Mapping[str, float] = "fuel",
         costs: str = "poly",
         maps: GensetMaps | None = None,
     ):
-        self.cfg = cfg or load_vehicle_config()
+        self.cfg = _vehicle_config(cfg)
         self.objective = check_objective(objective)
         if costs not in ("poly", "table"):
             raise ValueError(f"unknown costs {costs!r}; expected 'poly' or 'table'")

@@ -226,3 +226,21 @@ def test_bad_arguments_are_refused(cfg, maps):
     pt = Powertrain(cfg, "fuel", maps=maps)
     with pytest.raises(ValueError, match="p_batt_w"):
         pt.step(0.6, 30.0, np.nan, 1e3)
+
+
+def test_a_powertrain_is_built_from_a_profile_name_a_file_or_a_config(tmp_path):
+    from exms_gym.config import DEFAULT_VEHICLE, load_vehicle_config
+    from exms_gym.powertrain import Powertrain
+    from exms_gym.profiles import load_vehicle
+
+    paper = load_vehicle("m_atv-paper").cfg.digest()
+    assert Powertrain("m_atv-paper").cfg.digest() == paper
+    assert Powertrain(load_vehicle("m_atv-paper")).cfg.digest() == paper
+    file = tmp_path / "mine.yaml"
+    file.write_text(DEFAULT_VEHICLE.read_text())
+    assert Powertrain(file).cfg.digest() == Powertrain(load_vehicle_config()).cfg.digest()
+    assert Powertrain().cfg.digest() == load_vehicle_config().digest()
+    with pytest.raises(ValueError, match="unknown vehicle profile 'm_atvv'"):
+        Powertrain("m_atvv")
+    with pytest.raises(TypeError, match="cfg must be a VehicleConfig"):
+        Powertrain(3)
