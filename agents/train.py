@@ -344,6 +344,9 @@ def train(
     if freq > 0:
         from agents.evaluate import dp_reference
 
+        if progress_bar:  # a whole mission on the reference grid is a minute or two of DP
+            print(f"the gap to the DP: the DP of {eval_mission} on the {dp_grid} grid "
+                  "(solved once, then cached)", flush=True)  # fmt: skip
         dp = dp_reference(pt, eval_mission, grid=dp_grid)
         dp_cost = dp.soc_corrected
         gap_cb = DPGapCallback(pt, eval_mission, dp_cost, freq, out / "best", amap)
