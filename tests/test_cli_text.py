@@ -51,6 +51,14 @@ def test_every_command_summary_is_one_line():
     assert not broken, "\n".join(broken)
 
 
+def test_every_paragraph_of_a_command_help_is_one_line():
+    """Typer keeps a paragraph's line breaks, which show as ragged lines at another width."""
+    helps = {path: cmd.help or "" for path, cmd in _commands(typer.main.get_command(app), "exms")}
+    assert sum("\n\n" in h for h in helps.values()) >= 8  # commands with a second paragraph
+    broken = [f"{path}: {p!r}" for path, h in helps.items() for p in h.split("\n\n") if "\n" in p]
+    assert not broken, "\n".join(broken)
+
+
 def test_the_command_shows_its_own_warnings_as_one_line(tmp_path, monkeypatch, capsys):
     import sys
     import warnings

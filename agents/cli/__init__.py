@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 import typer
 
 from agents.cli import (
@@ -111,6 +113,22 @@ def reproduce(
     except SolveInterrupted as err:  # the parts done are kept, the DP solve checkpointed
         typer.echo(f"{err}; run the same command again to resume", err=True)
         raise typer.Exit(code=130) from None
+
+
+def _reflow(t: typer.Typer) -> None:
+    """Give each command its docstring with every paragraph on one line: Typer keeps the
+    line breaks inside a paragraph, which a terminal of another width shows as ragged
+    lines ("... resumes" / "(an interrupted ...")."""
+    for info in t.registered_commands:
+        if info.help is None and info.callback is not None:
+            text = inspect.getdoc(info.callback) or ""
+            info.help = "\n\n".join(" ".join(p.split()) for p in text.split("\n\n"))
+    for group in t.registered_groups:
+        if group.typer_instance is not None:
+            _reflow(group.typer_instance)
+
+
+_reflow(app)
 
 
 def main() -> None:
