@@ -42,3 +42,43 @@ def test_the_readme_python_examples_run():
     for code in blocks:
         exec(compile(code.replace("progress=True", "progress=False"), "README.md", "exec"), scope)
     assert scope["rep"].terminated and scope["sol"].p_batt_w.size == 1800
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_relative_link_of_the_docs_names_a_file_of_the_repository():
+    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    links = 0
+    for doc in docs:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
+            if "://" in target or target.startswith("mailto:"):
+                continue
+            links += 1
+            assert (doc.parent / target).exists(), f"{doc.name}: {target}"
+    assert links >= 2
+
+
+def test_the_refresh_page_names_real_commands_and_options():
+    """Each ``exms ...`` of docs/refreshing.md is a command whose options exist."""
+    import typer.main
+
+    from agents.cli import app
+
+    root = typer.main.get_command(app)
+    text = (ROOT / "docs" / "refreshing.md").read_text()
+    commands = re.findall(r"`(exms [^`]+)`", text)
+    assert len(commands) >= 6
+    for line in commands:
+        for part in line.split("&&"):
+            words = part.split()
+            if words[0] != "exms":
+                continue
+            cmd, i = root, 1
+            while i < len(words) and words[i] in getattr(cmd, "commands", {}):
+                cmd, i = cmd.commands[words[i]], i + 1
+            assert cmd is not root or words[1:] == ["--version"], line
+            known = {o for p in cmd.params for o in (*p.opts, *p.secondary_opts)}
+            for word in words[i:]:
+                if word.startswith("--"):
+                    assert word in known, f"{line}: {word}"
