@@ -127,3 +127,21 @@ def test_bad_inputs_exit_with_code_2_and_the_reason(tmp_path):
     assert res.exit_code == 2 and "unknown mission 'nope'" in res.output
     with pytest.raises(ValueError, match="exactly one"):
         build_problem(mission="munson", cycle=str(_cycle(tmp_path)))
+
+
+def test_a_cuda_device_torch_does_not_see_is_refused_before_any_work(monkeypatch):
+    import torch
+
+    from agents.dp_runs import solver_kernel
+    from agents.inputs import InputError
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(InputError, match="sees no CUDA device; give --device cpu") as err:
+        solver_kernel("torch", "cuda")
+    assert err.value.argument == "device"
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
+    with pytest.raises(InputError, match=r"torch sees 2 CUDA device\(s\), cuda:0 to cuda:1"):
+        solver_kernel("torch", "cuda:2")
+    assert solver_kernel("torch", "cuda:1") == "torch"
+    assert solver_kernel("torch", "cpu") == "torch"
