@@ -24,7 +24,7 @@ from exms_gym.env_kernel import S_K, S_OFF, EnvParams, observe_batch, step_batch
 from exms_gym.env_missions import as_mission_list, check_bounds, load_demand, mission_observations
 from exms_gym.objectives import check_objective
 from exms_gym.powertrain import Powertrain
-from exms_gym.profiles import Vehicle, load_vehicle
+from exms_gym.profiles import Vehicle, config_of
 from exms_gym.soc_correction import SocCorrection
 
 __all__ = ["DEFAULT_WEIGHTS", "REWARD_SCALE", "T_GEN_MARGIN_K", "EnvCore", "vehicle_config"]
@@ -55,12 +55,7 @@ def vehicle_config(
     if vehicle is not None and cfg is not None:
         raise ValueError("give vehicle or its alias cfg, not both")
     name, spec = ("vehicle", vehicle) if vehicle is not None else ("cfg", cfg)
-    if spec is None or isinstance(spec, VehicleConfig):
-        return spec
-    if not isinstance(spec, Vehicle | str | Path):
-        raise ValueError(f"{name} must be a profile name, a vehicle YAML file, a Vehicle or a "
-                         f"VehicleConfig, got {spec!r}")  # fmt: skip
-    return load_vehicle(spec).cfg
+    return config_of(spec, name)
 
 
 class EnvCore:

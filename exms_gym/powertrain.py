@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -36,9 +35,10 @@ from exms_gym import kernels as K
 from exms_gym.actions import ActionMap
 from exms_gym.checks import finite as _finite
 from exms_gym.components.battery import BatteryPack
-from exms_gym.config import VehicleConfig, load_vehicle_config
+from exms_gym.config import load_vehicle_config
 from exms_gym.maps import GensetMaps, add_objective, load_maps
 from exms_gym.objectives import check_objective, cost_column, is_named
+from exms_gym.profiles import config_of
 
 __all__ = ["BatteryStep", "GensetStep", "KernelParams", "Powertrain", "StepResult"]
 
@@ -116,20 +116,6 @@ class StepResult:
         return self.reason == 0
 
 
-def _vehicle_config(cfg: Any) -> VehicleConfig:
-    """The configuration ``cfg`` names (see :class:`Powertrain`)."""
-    if cfg is None:
-        return load_vehicle_config()
-    if isinstance(cfg, VehicleConfig):
-        return cfg
-    from exms_gym.profiles import Vehicle, load_vehicle
-
-    if not isinstance(cfg, Vehicle | str | Path):
-        raise TypeError(f"cfg must be a VehicleConfig, a Vehicle, a profile name or a vehicle "
-                        f"YAML file, got {type(cfg).__name__}")  # fmt: skip
-    return load_vehicle(cfg).cfg
-
-
 class Powertrain:
     """The series-HEV powertrain for one objective and one cost representation.
 
@@ -149,7 +135,7 @@ class Powertrain:
         costs: str = "poly",
         maps: GensetMaps | None = None,
     ):
-        self.cfg = _vehicle_config(cfg)
+        self.cfg = config_of(cfg, "cfg") or load_vehicle_config()
         self.objective = check_objective(objective)
         if costs not in ("poly", "table"):
             raise ValueError(f"unknown costs {costs!r}; expected 'poly' or 'table'")

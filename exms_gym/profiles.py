@@ -52,6 +52,7 @@ __all__ = [
     "OVERRIDE_SOURCE",
     "PROFILES",
     "Vehicle",
+    "config_of",
     "load_vehicle",
     "profile_path",
 ]
@@ -181,6 +182,23 @@ def _read_file(file: Path, chain: tuple[Path, ...]) -> tuple[VehicleConfig, dict
             raise ConfigError(f"{file}: {path}: {what}")
     cfg = with_overrides(cfg, {k: leaf["value"] for k, leaf in leaves.items()}, file=file)
     return cfg, {**sources, **{k: leaf["source"] for k, leaf in leaves.items()}}
+
+
+def config_of(spec: Any, name: str = "vehicle") -> VehicleConfig | None:
+    """The configuration ``spec`` names: a :class:`VehicleConfig` as it is, a
+    :class:`Vehicle`'s, a profile's or a vehicle file's (:func:`load_vehicle`); ``None``
+    for ``None``. ``name``: the argument it came in, for the message.
+
+    Raises:
+        ValueError: ``spec`` is none of those (a :class:`ConfigError` names the file and
+            the key of a bad one).
+    """
+    if spec is None or isinstance(spec, VehicleConfig):
+        return spec
+    if not isinstance(spec, Vehicle | str | Path):
+        raise ValueError(f"{name} must be a profile name, a vehicle YAML file, a Vehicle or a "
+                         f"VehicleConfig, got {spec!r}")  # fmt: skip
+    return load_vehicle(spec).cfg
 
 
 def load_vehicle(

@@ -242,5 +242,9 @@ def test_a_powertrain_is_built_from_a_profile_name_a_file_or_a_config(tmp_path):
     assert Powertrain().cfg.digest() == load_vehicle_config().digest()
     with pytest.raises(ValueError, match="unknown vehicle profile 'm_atvv'"):
         Powertrain("m_atvv")
-    with pytest.raises(TypeError, match="cfg must be a VehicleConfig"):
+    with pytest.raises(
+        ValueError,
+        match="cfg must be a profile name, a vehicle YAML file, "
+        "a Vehicle or a VehicleConfig, got 3",
+    ):
         Powertrain(3)
