@@ -258,12 +258,16 @@ def tune_aecms(
     config file ``out`` (default: the shipped ``configs/agents/aecms.yaml``).
 
     Raises:
-        ValueError: no objective, or an unknown one (before any run).
+        InputError: no objective, or an unknown one (before any run), naming
+            ``objectives``.
         PolicyError: as :func:`tune_objective`; nothing is written then.
     """
-    names = [check_objective(o) for o in objectives]
+    from agents.inputs import InputError, checked
+
+    with checked("objectives"):
+        names = [check_objective(o) for o in objectives]
     if not names:
-        raise ValueError("no objective to tune")
+        raise InputError("objectives", "no objective to tune")
     entries = {name: tune_objective(name, progress=progress, **grids) for name in names}
     write_aecms_config(entries, out or AECMS_CONFIG)
     return entries

@@ -42,11 +42,5 @@ def tune_aecms(
     if thermal_missions is not None:
         grids["thermal_missions"] = [m.strip() for m in thermal_missions.split(",") if m.strip()]
     with refusing({"objectives": "--objectives", "thermal_missions": "--thermal-missions"}):
-        from agents.inputs import checked
-        from exms_gym.objectives import check_objective
-
-        with checked("objectives"):  # before any tuning run
-            for name in names:
-                check_objective(name)
         run(names, out, progress=typer.echo, **grids)
     typer.echo(f"written: {out or AECMS_CONFIG}")
