@@ -33,15 +33,15 @@ def stamp(cfg_digest: str | None = None, **parts: object) -> str:
                    "version": __version__, **parts})  # fmt: skip
 
 
-def _read_stamp(file: Path) -> str:
-    return str(json.loads(file.read_text())["stamp"])
-
-
 def _read_record(file: Path) -> dict:
     data = json.loads(file.read_text())
     if not isinstance(data, dict) or "stamp" not in data:
         raise ValueError("no stamp in it")
     return data
+
+
+def _read_stamp(file: Path) -> str:
+    return str(_read_record(file)["stamp"])
 
 
 def _what_differs(stored: dict, inputs: dict[str, object]) -> str:
