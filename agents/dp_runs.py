@@ -277,17 +277,12 @@ def solver_kernel(backend: str, device: str = "cpu", dtype: str = "float32") -> 
                          f"{dtype} on {device!r}: give --backend torch")  # fmt: skip
     if not (device == "cpu" or device == "cuda" or device.startswith("cuda:")):
         raise InputError("device", f"unknown device {device!r}; expected cpu or cuda[:N]")
-    if device != "cpu":
-        import torch
+    from dp_benchmark.torch_stage import check_device
 
-        index = device.partition(":")[2]
-        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
-        if not count:
-            raise InputError("device", f"device {device!r}: this torch build sees no CUDA "
-                                       "device; give --device cpu")  # fmt: skip
-        if index and not (index.isdigit() and int(index) < count):
-            raise InputError("device", f"device {device!r}: torch sees {count} CUDA "
-                                       f"device(s), cuda:0 to cuda:{count - 1}")  # fmt: skip
+    try:
+        check_device(device)
+    except ValueError as err:
+        raise InputError("device", f"{err}; give --device cpu") from None
     return backend
 
 

@@ -42,7 +42,7 @@ import numpy as np
 
 from dp_benchmark.kernels import BIG, INFEASIBLE
 
-__all__ = ["CPU_COMPILE_MIN_EVALUATIONS", "DTYPES", "TorchStage", "scan_block"]
+__all__ = ["CPU_COMPILE_MIN_EVALUATIONS", "DTYPES", "TorchStage", "check_device", "scan_block"]
 
 DTYPES = ("float32", "float64")
 # A block of controls × rows × columns: controls per block and evaluations per block (each
@@ -87,6 +87,26 @@ def scan_block(j, a, w, q, wt, tc, lo, hi, u0, offsets, tol, best, arg):
     return best, arg
 
 
+def check_device(device: str) -> None:
+    """Refuse a CUDA device that torch does not see: none at all, or ``cuda:N`` past the
+    devices it has (``"cpu"`` passes).
+
+    Raises:
+        ValueError: naming the device and what torch sees.
+    """
+    if device == "cpu":
+        return
+    import torch
+
+    count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    if not count:
+        raise ValueError(f"device {device!r}: this torch build sees no CUDA device")
+    index = device.partition(":")[2]
+    if index and not (index.isdigit() and int(index) < count):
+        raise ValueError(f"device {device!r}: torch sees {count} CUDA device(s), cuda:0 to "
+                         f"cuda:{count - 1}")  # fmt: skip
+
+
 class TorchStage:
     """A backward stage on ``device`` in ``dtype``, called like ``stage_numpy``.
 
@@ -117,10 +137,9 @@ class TorchStage:
             raise ValueError(f"unknown dtype {dtype!r}; expected one of {', '.join(DTYPES)}")
         import torch
 
+        check_device(device)
         self.torch = torch
         self.device = torch.device(device)
-        if self.device.type == "cuda" and not torch.cuda.is_available():
-            raise ValueError(f"device {device!r}: this torch build sees no CUDA device")
         self.dtype_name = dtype
         self.dtype = getattr(torch, dtype)
         self.np_dtype = np.dtype(dtype)
