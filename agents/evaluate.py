@@ -434,9 +434,9 @@ def _progress_line(r: dict[str, Any]) -> str:
     """One run in a line: its corrected objective, its gap with the reference's own error,
     and a flag where it did not sustain the charge or broke a limit."""
     gap = r["gap_to_dp_pct"]
+    shown = f"gap {gap:+.2f} %" if np.isfinite(gap) else "no gap (no DP reference)"
     text = (f"{r['mission']:>20} {r['objective']:>18} {r['policy']:>15}: "
-            f"{r['objective_value_soc_corrected']:.4f}, "
-            + (f"gap {gap:+.2f} %" if np.isfinite(gap) else "no gap (no DP reference)"))  # fmt: skip
+            f"{r['objective_value_soc_corrected']:.4f}, {shown}")  # fmt: skip
     if np.isfinite(gap) and np.isfinite(r["dp_reference_error_pct"]):
         text += f" (reference ±{r['dp_reference_error_pct']:.2f} %)"
     text += f", {r['ms_per_step']:.2f} ms/step"

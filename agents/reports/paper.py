@@ -375,7 +375,8 @@ def write_index(
         *_summary(out, found, fronts),
         "<h2>1. The missions (Fig. 13)</h2>",
         html.table(mission_table(first.mission_stats)),
-        *[_img(out / "missions" / f"fig13_{m}.png", out, f"Fig. 13 — speed, grade and power of {m}") for m in missions],
+        *[_img(out / "missions" / f"fig13_{m}.png", out,
+               f"Fig. 13 — speed, grade and power of {m}") for m in missions],  # fmt: skip
         "<h2>2. Component maps and operating lines (Figs. 2–5, 7–12, 26)</h2>",
         html.table(pd.DataFrame(fit_rows)),
         *[_img(p, out, _caption(p.stem)) for p in sorted((out / "maps").glob("fig*.png"))],
