@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 
 from agents.inputs import InputError, prepare_out_dir
 from agents.policies import action_maps
@@ -128,7 +128,7 @@ def planned_steps(model: Any, total: int) -> int:
     return -(-int(total) // chunk) * chunk
 
 
-class _Progress(BaseCallback):
+class _Progress(ProgressBarCallback):
     """SB3's progress bar, counting to the steps the run makes (a PPO run of 4,096 steps on
     4 environments makes one rollout of 8,192, which SB3's own bar shows as 8,192/4,096)."""
 
@@ -144,15 +144,7 @@ class _Progress(BaseCallback):
 
         with warnings.catch_warnings():  # tqdm's rich bar calls itself experimental
             warnings.simplefilter("ignore", TqdmExperimentalWarning)
-            self.bar = tqdm(total=self.planned)
-
-    def _on_step(self) -> bool:
-        self.bar.update(self.training_env.num_envs)
-        return True
-
-    def _on_training_end(self) -> None:
-        self.bar.refresh()
-        self.bar.close()
+            self.pbar = tqdm(total=self.planned)
 
 
 def make_train_env(objective: str, missions, n_envs: int, seed: int, env_kwargs: dict, pt=None,

@@ -108,7 +108,7 @@ def test_the_progress_bar_counts_to_the_steps_the_run_makes(setup, monkeypatch):
     end = tr._Progress._on_training_end
 
     def record(self):
-        seen.update(total=self.bar.total, n=self.bar.n)
+        seen.update(total=self.pbar.total, n=self.pbar.n)
         end(self)
 
     monkeypatch.setattr(tr._Progress, "_on_training_end", record)
