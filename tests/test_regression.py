@@ -3,8 +3,8 @@
 The numbers are what this module's own path (solve, simulate, replay, roll out) gives, and
 must not move: every figure the README and the report quote rests on them. They pin
 behaviour, not truth — the physics is tested by its laws elsewhere — so a deliberate
-change of the model updates them in the same commit, saying why (last: the engine's
-first-law cycle made the default, docs/modelling.md §6.11).
+change of the model updates them in the same commit, saying why (last: the light-load
+fuel lifted to a published no-load fuel in the default, docs/modelling.md §6.12).
 """
 
 from __future__ import annotations
@@ -28,28 +28,28 @@ RTOL = 1e-9
 
 PINNED = {
     "fuel": {
-        "fuel_kg": 1.9915370226949234, "x_dest_mj": 40.58984522338827,
-        "x_heat_mj": 13.310724266028176, "soc_final": 0.5990175329668185,
-        "t_gen_max_c": 29.188311888957223, "forward_cost": 1.9285421247919852,
+        "fuel_kg": 1.9909307770733466, "x_dest_mj": 40.75527906676347,
+        "x_heat_mj": 13.035698367232326, "soc_final": 0.5990231264965664,
+        "t_gen_max_c": 29.190208578774655, "forward_cost": 1.9259500960696614,
     },
     "exergy_destruction": {
-        "fuel_kg": 1.981047964284678, "x_dest_mj": 40.44158322051081,
-        "x_heat_mj": 13.186978183147769, "soc_final": 0.599017566667329,
-        "t_gen_max_c": 29.101387868352482, "forward_cost": 40108257.572816834,
+        "fuel_kg": 1.9797535413574414, "x_dest_mj": 40.538189648224936,
+        "x_heat_mj": 12.978167476151638, "soc_final": 0.5990186623117045,
+        "t_gen_max_c": 29.10304589190134, "forward_cost": 40064809.78964236,
     },
     "heat_exergy": {
-        "fuel_kg": 2.334773624552203, "x_dest_mj": 57.0913653517253,
-        "x_heat_mj": 9.919490932174575, "soc_final": 0.5990119838679346,
-        "t_gen_max_c": 30.256605489793493, "forward_cost": 9935811.354009926,
+        "fuel_kg": 2.3129064343505115, "x_dest_mj": 56.21673806079865,
+        "x_heat_mj": 9.785704620348831, "soc_final": 0.5990206599154446,
+        "t_gen_max_c": 30.2366070427881, "forward_cost": 9830540.98530263,
     },
 }  # fmt: skip
 # the fuel optimum replayed through the environment
-PINNED_REPLAY = {"return": -193.09158235582845, "soc": 0.5990175329668185,
-                 "cum_cost": 1.9285421247919856}  # fmt: skip
+PINNED_REPLAY = {"return": -192.83103624310738, "soc": 0.5990231264965664,
+                 "cum_cost": 1.925950096069661}  # fmt: skip
 # a fixed action sequence a_k = 0.6 sin(0.013 k) - 0.3 over the whole mission (heat exergy)
-PINNED_ROLLOUT = {"steps": 1800, "return": -237.43112772686737, "soc": 0.8,
-                  "t_gen_c": 31.762856069582202, "cum_cost": 14306230.99385582,
-                  "cum_fuel_kg": 3.335469604536972}  # fmt: skip
+PINNED_ROLLOUT = {"steps": 1800, "return": -232.42376404819998, "soc": 0.8,
+                  "t_gen_c": 31.68757816344171, "cum_cost": 14055443.761584383,
+                  "cum_fuel_kg": 3.322755856222321}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

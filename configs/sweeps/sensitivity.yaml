@@ -76,3 +76,9 @@ parameters:
     with: {engine.light_load_fuel: vecto_6_9l}
     values: [0.05, 0.07, 0.09]
     source: "VECTO's generic 175kW 6.8l engine (European Commission, TU Graz; EUPL 1.2): its no-load fuel, scaled to 10 L at equal MEP, lies 10-22 % above the model's at every speed (12-54 % above its Willans line's), its rows at 0 and 96 N m set the lift's fade at 3-9 % of full-load torque, of which the quadratic fade admits 4.65 % and more (below, the fuel would fall with torque at 800 rpm); docs/modelling.md §6.11, §6.12, §12.1"
+  willans_light_load:
+    label: light-load fuel on the straight Willans line, without the published lift
+    set: engine.light_load_fuel
+    with: {engine.light_load_fade: null}
+    values: [null]
+    source: "The Willans line fitted where the map is straight (docs/modelling.md §6.5), as every profile took it before the lift of §6.12; it lies below both published no-load fuels at every speed (§6.11), so it bounds the light-load fuel from below; docs/modelling.md §12.1"

@@ -10,4 +10,6 @@ base: m_atv
 engine:
   cycle_model: {value: seiliger, source: "docs/modelling.md §6.8: an air-standard Seiliger cycle (Wahlstrom & Eriksson, Proc. IMechE D 225(7), 2011) resolved over crank angle, Woschni's wall heat integrated over it"}
   burn_duration_deg: {value: null, source: "docs/modelling.md §6.8: the trace releases its heat by the constant-volume fraction, with no burn duration"}
+  light_load_fuel: {value: null, source: "docs/modelling.md §6.12: the trace keeps the Willans line's light-load fuel, as it had when it was the default"}
+  light_load_fade: {value: null, source: "docs/modelling.md §6.12: no lift, so no fade"}
   woschni_scale: {value: 1.2, source: "Calibrated (docs/modelling.md §6.10): multiplier on Woschni's 3.26 (crank-resolved Seiliger cycle, with the combustion term) giving wall heat 18.6 % of fuel power and exhaust 840 K at rated power, 1.7 kW heat exergy at idle"}

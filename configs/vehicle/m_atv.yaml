@@ -108,6 +108,8 @@ engine:
   woschni_scale: {value: 2.0, source: "Calibrated (docs/modelling.md §6.11): the largest multiplier on Woschni's 3.26 at which the first-law cycle delivers the Willans work over the map's measured 1,200-2,100 rpm range (least margin 0.3 %, at 1,200 rpm and full load); wall heat 15.2 % of fuel power and exhaust 887 K at rated power"}
   cycle_model: {value: first_law, source: "docs/modelling.md §6.11: a single-zone first-law cycle (Wiebe heat release, Woschni wall heat taken from the gas, explicit residual gas) phased point by point to the Willans work; the Seiliger trace of §6.8 is the profile m_atv-seiliger"}
   burn_duration_deg: {value: 40.0, source: "docs/modelling.md §6.11: Wiebe burn duration (Heywood, ICE Fundamentals, §9.2.1: a = 6.908, m = 2), the middle of the 20-60 deg measured there"}
+  light_load_fuel: {value: vecto_6_9l, source: "docs/modelling.md §6.11, §6.12: the Willans line lifted towards no load to the no-load fuel of VECTO's generic 175kW 6.8l engine (European Commission, TU Graz; EUPL 1.2), scaled to the displacement at equal mean effective pressure: the lower of the two published maps, which the straight line lies 10-22 % below at every speed"}
+  light_load_fade: {value: 0.07, source: "docs/modelling.md §6.12: a parameter of the reading, not a calibrated constant: the map's rows at 0 and 96 N m set the fade at 3-9 % of full-load torque, of which the quadratic fade admits 4.65 % and more; 7 % is the middle of 4.65-9 %, and the sensitivity study (§12.1) runs 5 % and 9 % and the line without the lift"}
 
 genset:
   n_node_temperatures: {value: 12, source: "Paper §3.5"}
