@@ -193,8 +193,11 @@ def test_the_first_law_engines_exhaust_is_its_cycles_at_the_phasing_nodes(first_
     with the fuel raised), the engine's exhaust enthalpy (its residual) is the one the
     cycle's end state gives, by Cantera states; and the cycle delivers P_eng + P_fric."""
     fl = first_law.first_law
-    nodes = [(0, 0), (10, 8), (26, 16), (0, 16)]  # idle, mid-map, rated, 800 rpm full load
-    assert fl.fuel_factor[0, 0] > 1.2 and fl.fuel_factor[26, 16] == 1.0
+    last, half = fl.speed_rad_s.size - 1, int(np.searchsorted(fl.load, 0.5))
+    raised = tuple(int(i) for i in np.unravel_index(np.argmax(fl.fuel_factor), fl.fuel_factor.shape))
+    # idle, mid-map, rated, 800 rpm full load, and the node of the most raised fuel
+    nodes = [(0, 0), (10, half), (last, fl.load.size - 1), (0, fl.load.size - 1), raised]
+    assert fl.fuel_factor[raised] > 1.01 and fl.fuel_factor[last, -1] == 1.0
     for i, j in nodes:
         w = float(fl.speed_rad_s[i])
         tau = float(fl.load[j] * first_law.full_load_torque_nm(w))
@@ -277,15 +280,16 @@ def test_the_default_engines_destructions_and_outgoing_transfers_are_negative(la
 
 
 def test_the_default_engine_looks_like_a_heavy_duty_diesel(first_law):
-    """Documented (§6.11, the k_W = 2.0 calibration): at rated power 15.2 % of the fuel to
-    the walls and the exhaust at 887 K; at idle 10.4 kW of fuel and the exhaust at 362 K."""
+    """Documented (§6.11, the k_W = 2.0 calibration; §6.12, the light-load lift): at rated
+    power 15.2 % of the fuel to the walls and the exhaust at 887 K; at idle the published
+    no-load fuel, 12.6 kW, and the exhaust at 397 K."""
     rated = first_law.evaluate(RATED_W, float(first_law.full_load_torque_nm(RATED_W)))
     assert float(rated.p_eng_w) == pytest.approx(260e3, rel=1e-3)
     assert float(rated.q_cyl_w / rated.p_fuel_w) == pytest.approx(0.152, abs=1e-3)
     assert float(rated.t_exh_k) == pytest.approx(887.0, abs=1.0)
     idle = first_law.evaluate(IDLE_W, 0.0)
-    assert float(idle.p_fuel_w) == pytest.approx(10.4e3, abs=50.0)
-    assert float(idle.t_exh_k) == pytest.approx(362.0, abs=1.0)
+    assert float(idle.p_fuel_w) == pytest.approx(12.6e3, abs=50.0)
+    assert float(idle.t_exh_k) == pytest.approx(397.0, abs=1.0)
     assert float(idle.p_fuel_w) < DOE_IDLE_FUEL_W  # the DOE's figure is not reached
 
 

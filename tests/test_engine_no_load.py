@@ -17,8 +17,15 @@ IDLE_RPM = 800.0
 IDLE_W = IDLE_RPM * RPM_TO_RAD_S
 
 
+#: the default's light-load reading taken out: the Willans line that §6.12 lifts
+WILLANS_LINE = {"engine.light_load_fuel": None, "engine.light_load_fade": None}
+
+
 @pytest.fixture(scope="module")
-def engine(cfg) -> DieselEngine:
+def engine() -> DieselEngine:
+    """The default engine on the Willans line alone, which the published maps were set
+    beside (§6.11) before the default took the lift of §6.12."""
+    cfg = load_vehicle("m_atv", WILLANS_LINE).cfg
     return DieselEngine(cfg.engine, cfg.reference)
 
 
@@ -73,8 +80,9 @@ def test_the_published_fuel_is_read_between_its_speeds_only():
 
 
 def test_the_engines_no_load_fuel_lies_below_both_published_maps(engine):
-    """Documented (§6.11): per unit of displacement the model's no-load fuel is 82-91 % of
-    the 6.9 L map's and 59-64 % of the 12.7 L map's, at every published speed it runs."""
+    """Documented (§6.11): per unit of displacement the Willans line's no-load fuel is
+    82-91 % of the 6.9 L map's and 59-64 % of the 12.7 L map's, at every published speed it
+    runs."""
     table = nl.comparison(engine)
     small = table[table["map"] == pub.VECTO_6_9L.name]["model_over_published"]
     large = table[table["map"] == pub.VECTO_12_7L.name]["model_over_published"]
@@ -94,9 +102,10 @@ def test_phased_with_its_own_idle_fuel_the_cycle_gives_the_engines_idle_exhaust(
 def test_the_published_idle_fuel_leaves_the_idle_exhaust_hotter_than_the_models(
     engine, published_idle
 ):
-    """Documented (§6.11): scaled to 10.0 L, the maps' no-load fuel at 800 rpm is 12.6 and
-    17.1 kW (the model: 10.4 kW); phased to deliver the model's friction, the first-law
-    cycle leaves the exhaust at 397 K and 451 K, against the model's 362 K."""
+    """Documented (§6.11, §6.12): scaled to 10.0 L, the maps' no-load fuel at 800 rpm is
+    12.6 and 17.1 kW (the Willans line's engine: 10.4 kW); phased to deliver the model's
+    friction, the first-law cycle leaves the exhaust at 397 K and 451 K, against the line's
+    362 K; the default, lifted to the first, idles at its 397 K."""
     small, large = published_idle[pub.VECTO_6_9L.name], published_idle[pub.VECTO_12_7L.name]
     assert small.p_fuel_w == pytest.approx(12.6e3, abs=50.0)
     assert large.p_fuel_w == pytest.approx(17.1e3, abs=50.0)
@@ -108,6 +117,11 @@ def test_the_published_idle_fuel_leaves_the_idle_exhaust_hotter_than_the_models(
             run.p_fuel_w - run.q_wall_w - float(engine.friction_power_w(IDLE_W)), rel=1e-3
         )
     assert float(engine.evaluate(IDLE_W, 0.0).t_exh_k) < small.t_exh_k - 30.0
+    # the default, lifted to the 6.9 L map's no-load fuel, idles as that fuel leaves it
+    default = load_vehicle("m_atv").cfg
+    lifted = DieselEngine(default.engine, default.reference).evaluate(IDLE_W, 0.0)
+    assert float(lifted.p_fuel_w) == pytest.approx(small.p_fuel_w, rel=1e-9)
+    assert float(lifted.t_exh_k) == pytest.approx(small.t_exh_k, abs=1.5)
 
 
 def test_a_fuel_that_cannot_drive_the_friction_or_an_engine_without_the_cycle_is_refused(

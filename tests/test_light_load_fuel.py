@@ -117,9 +117,10 @@ def test_the_rise_is_the_excess_over_the_line_and_fades_to_nothing():
         ({**READING, "engine.light_load_fuel": "vecto_9l"}, "light_load_fuel"),
     ],
 )  # fmt: skip
-def test_a_reading_the_data_cannot_carry_is_refused_by_key(cfg, overrides, message):
+def test_a_reading_the_data_cannot_carry_is_refused_by_key(overrides, message):
+    line = load_vehicle("m_atv-seiliger").cfg  # no reading of its own: each override is one
     with pytest.raises(ConfigError, match=message):
-        with_overrides(cfg, overrides, file="test")
+        with_overrides(line, overrides, file="test")
 
 
 def test_the_config_offers_exactly_the_published_maps():

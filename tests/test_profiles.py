@@ -85,8 +85,8 @@ def test_m_atv_paper_is_m_atv_seiliger_with_the_literal_readings():
 
 
 def test_m_atv_seiliger_is_m_atv_with_the_trace_and_its_scale():
-    """An overlay that takes an optional reading out (the burn duration, set to null) and
-    names the trace: its keys and their sources differ from m_atv's, every other value is
+    """An overlay that takes optional readings out (the burn duration and the light-load
+    lift, set to null) and names the trace: its keys and their sources differ from m_atv's, every other value is
     m_atv's; the trace named is the trace left out, so its digest is that of a
     configuration without the two keys."""
     import json
@@ -96,13 +96,16 @@ def test_m_atv_seiliger_is_m_atv_with_the_trace_and_its_scale():
     assert trace.cfg.engine.cycle_model is None and not trace.cfg.engine.first_law
     assert trace.cfg.engine.burn_duration_deg is None
     a, b = _flat(trace.cfg), _flat(base.cfg)
-    assert {k for k in b if a.get(k) != b[k]} == {
-        "engine.cycle_model", "engine.burn_duration_deg", "engine.woschni_scale"}  # fmt: skip
-    for key in ("engine.cycle_model", "engine.burn_duration_deg", "engine.woschni_scale"):
+    trace_keys = ("engine.cycle_model", "engine.burn_duration_deg", "engine.woschni_scale",
+                  "engine.light_load_fuel", "engine.light_load_fade")  # fmt: skip
+    assert {k for k in b if a.get(k) != b[k]} == set(trace_keys)
+    assert trace.cfg.engine.light_load_fuel is None and trace.cfg.engine.light_load_fade is None
+    for key in trace_keys:
         assert trace.sources[key] != base.sources[key], key
     assert "Calibrated" in trace.sources["engine.woschni_scale"]
     left_out = trace.cfg.model_dump()
-    del left_out["engine"]["cycle_model"], left_out["engine"]["burn_duration_deg"]
+    for key in ("cycle_model", "burn_duration_deg", "light_load_fuel", "light_load_fade"):
+        del left_out["engine"][key]
     assert trace.digest == VehicleConfig.model_validate(left_out).digest()
     from exms_gym.config import shipped_path
 
@@ -281,7 +284,8 @@ def test_the_python_apis_take_the_vehicle(tmp_path):
 def test_the_paper_wall_temperature_gives_the_papers_least_heat_exergy():
     """m_atv-paper's calibration: 2.4 kW of heat exergy at idle (the paper's least), with
     X_others > 0 there, which its reading allows; its base m_atv-seiliger keeps
-    X_others < 0 at 1.70 kW, and m_atv's first-law cycle with a margin, at 1.37 kW."""
+    X_others < 0 at 1.70 kW, and m_atv's first-law cycle with a margin, at 1.11 kW with the
+    lifted light-load fuel (§6.12; 1.37 kW on the Willans line alone)."""
     import numpy as np
 
     from exms_gym.components.engine import DieselEngine
@@ -294,5 +298,5 @@ def test_the_paper_wall_temperature_gives_the_papers_least_heat_exergy():
     assert float(idle["m_atv-paper"].x_others_w) > 0.0
     assert -float(idle["m_atv-seiliger"].x_heat_w) == pytest.approx(1700.0, abs=10.0)
     assert float(idle["m_atv-seiliger"].x_others_w) < 0.0
-    assert -float(idle["m_atv"].x_heat_w) == pytest.approx(1370.0, abs=10.0)
+    assert -float(idle["m_atv"].x_heat_w) == pytest.approx(1110.0, abs=10.0)
     assert float(idle["m_atv"].x_others_w) < -1000.0
