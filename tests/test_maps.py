@@ -93,11 +93,18 @@ def test_heat_exergy_line_runs_faster_than_fuel_line(maps):
     assert fast.mean() > slow.mean()
 
 
-def test_engine_heat_exergy_dominates_generator_heat_exergy_on_every_line(maps):
+def test_engine_heat_exergy_dominates_generator_heat_exergy_on_every_loaded_line(maps):
+    """Eq. (16): the genset's heat exergy is the larger of its two machines' everywhere; the
+    engine's is the larger wherever the generator delivers power. Unloaded, at the hottest
+    node, the generator's losses outweigh the default engine's idle heat exergy, which its
+    light-load fuel lowers (docs/modelling.md §6.12): the paper's min |X_heat,eng| >
+    max |X_heat,gen| (finding ``heat_eng_above_heat_gen``) is the model's only under load."""
+    loaded = maps.p_gen_w > 0.0
     for obj in OBJECTIVES:
         line = maps.line(obj)
-        assert (np.abs(line["eng_x_heat_w"]) > np.abs(line["gen_x_heat_w"])).all()
-        np.testing.assert_allclose(line["x_heat_genset_w"], np.abs(line["eng_x_heat_w"]))
+        eng, gen = np.abs(line["eng_x_heat_w"]), np.abs(line["gen_x_heat_w"])
+        assert (eng > gen)[:, loaded].all()
+        np.testing.assert_allclose(line["x_heat_genset_w"], np.maximum(eng, gen))
 
 
 def test_fits_have_configured_degrees_and_small_error(cfg, maps):
@@ -105,10 +112,11 @@ def test_fits_have_configured_degrees_and_small_error(cfg, maps):
     assert maps.fits["fuel"].degree == g.poly_degree_fuel
     assert maps.fits["exergy_destruction"].degree == g.poly_degree_exergy_destruction
     assert maps.fits["heat_exergy"].degree == g.poly_degree_heat_exergy
-    # the fits' error as measured (3.92 %, 1.16 %, 0.72 %; under the Seiliger trace 3.28,
-    # 2.66, 0.59 %; the paper's 2.50, 3.66 and 2.43 %), to +-0.05 points: it moves with the
-    # shape of the cost along the lines
-    measured = {"fuel": 3.92, "exergy_destruction": 1.16, "heat_exergy": 0.72}
+    # the fits' error as measured (3.87 %, 1.23 %, 1.01 %; on the Willans line alone, before
+    # the light-load lift, 3.92, 1.16, 0.72 %; under the Seiliger trace 3.28, 2.66, 0.59 %;
+    # the paper's 2.50, 3.66 and 2.43 %), to +-0.05 points: it moves with the shape of the
+    # cost along the lines
+    measured = {"fuel": 3.87, "exergy_destruction": 1.23, "heat_exergy": 1.01}
     for obj in OBJECTIVES:
         fit = maps.fits[obj]
         assert fit.rmse_pct == pytest.approx(measured[obj], abs=0.05), obj
