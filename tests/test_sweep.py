@@ -140,14 +140,14 @@ def test_the_content_key_follows_the_inputs_and_the_cycle_file(tmp_path):
         ({"vehicle": {"generator.nope": [1]}}, "vehicle.generator.nope[0]"),
         ({"vehicle": {"battery.soc_min": [0.9]}}, "vehicle.battery.soc_min[0]"),
         # keys that go together are checked together; a value refused alone is named
-        (
-            {"vehicle": {"engine.light_load_fuel": ["vecto_6_9l"]}},
-            "vehicle.engine.light_load_fuel[0]: overrides: invalid vehicle configuration: "
+        (  # the default sets both: half of the reading taken out
+            {"vehicle": {"engine.light_load_fade": [None]}},
+            "vehicle.engine.light_load_fade[0]: overrides: invalid vehicle configuration: "
             "engine: light_load_fuel and light_load_fade go together",
         ),
         (
-            {"vehicle": {"engine.light_load_fuel": ["vecto_6_9l"], "vehicle.mass_kg": [14000]}},
-            "vehicle (engine.light_load_fuel: 'vecto_6_9l', vehicle.mass_kg: 14000): overrides",
+            {"vehicle": {"engine.light_load_fade": [None], "vehicle.mass_kg": [14000]}},
+            "vehicle (engine.light_load_fade: None, vehicle.mass_kg: 14000): overrides",
         ),
         (
             {
