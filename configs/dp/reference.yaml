@@ -7,7 +7,7 @@
 # error against the paper grid was 0.056 % at dSOC 0.025 % and 250 W (0.054 % at dSOC
 # 0.02 %), 0.041 % at 0.025 % and 200 W, 0.035 % at 0.05 % and 150 W (35 s), 0.019 % at
 # 0.05 % and 100 W (55 s; 0.010 % at 0.025 % and 100 W, 66 s). Under the current model
-# the largest error at this grid is 0.0088 %, fuel on munson-slope. Its measured error
+# the largest error at this grid is 0.0085 %, fuel on munson-slope. Its measured error
 # against the paper grid, per mission and objective, is stored in
 # agents/data/reference_error.json (`exms dp convergence --publish`).
 # Bounds left out (null) are taken from the model: the SOC window of the battery,
