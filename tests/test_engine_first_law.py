@@ -194,7 +194,9 @@ def test_the_first_law_engines_exhaust_is_its_cycles_at_the_phasing_nodes(first_
     cycle's end state gives, by Cantera states; and the cycle delivers P_eng + P_fric."""
     fl = first_law.first_law
     last, half = fl.speed_rad_s.size - 1, int(np.searchsorted(fl.load, 0.5))
-    raised = tuple(int(i) for i in np.unravel_index(np.argmax(fl.fuel_factor), fl.fuel_factor.shape))
+    raised = tuple(
+        int(i) for i in np.unravel_index(np.argmax(fl.fuel_factor), fl.fuel_factor.shape)
+    )
     # idle, mid-map, rated, 800 rpm full load, and the node of the most raised fuel
     nodes = [(0, 0), (10, half), (last, fl.load.size - 1), (0, fl.load.size - 1), raised]
     assert fl.fuel_factor[raised] > 1.01 and fl.fuel_factor[last, -1] == 1.0

@@ -100,7 +100,7 @@ def test_phased_with_its_own_idle_fuel_the_cycle_gives_the_engines_idle_exhaust(
 
 
 def test_the_published_idle_fuel_leaves_the_idle_exhaust_hotter_than_the_models(
-    engine, published_idle
+    engine, published_idle, cfg
 ):
     """Documented (§6.11, §6.12): scaled to 10.0 L, the maps' no-load fuel at 800 rpm is
     12.6 and 17.1 kW (the Willans line's engine: 10.4 kW); phased to deliver the model's
@@ -118,8 +118,7 @@ def test_the_published_idle_fuel_leaves_the_idle_exhaust_hotter_than_the_models(
         )
     assert float(engine.evaluate(IDLE_W, 0.0).t_exh_k) < small.t_exh_k - 30.0
     # the default, lifted to the 6.9 L map's no-load fuel, idles as that fuel leaves it
-    default = load_vehicle("m_atv").cfg
-    lifted = DieselEngine(default.engine, default.reference).evaluate(IDLE_W, 0.0)
+    lifted = DieselEngine(cfg.engine, cfg.reference).evaluate(IDLE_W, 0.0)
     assert float(lifted.p_fuel_w) == pytest.approx(small.p_fuel_w, rel=1e-9)
     assert float(lifted.t_exh_k) == pytest.approx(small.t_exh_k, abs=1.5)
 

@@ -86,9 +86,9 @@ def test_m_atv_paper_is_m_atv_seiliger_with_the_literal_readings():
 
 def test_m_atv_seiliger_is_m_atv_with_the_trace_and_its_scale():
     """An overlay that takes optional readings out (the burn duration and the light-load
-    lift, set to null) and names the trace: its keys and their sources differ from m_atv's, every other value is
-    m_atv's; the trace named is the trace left out, so its digest is that of a
-    configuration without the two keys."""
+    lift, set to null) and names the trace: its keys and their sources differ from m_atv's,
+    every other value is m_atv's; the trace named is the trace left out, so its digest is
+    that of a configuration without the keys it nulls."""
     import json
 
     trace, base = load_vehicle("m_atv-seiliger"), load_vehicle()
@@ -104,8 +104,8 @@ def test_m_atv_seiliger_is_m_atv_with_the_trace_and_its_scale():
         assert trace.sources[key] != base.sources[key], key
     assert "Calibrated" in trace.sources["engine.woschni_scale"]
     left_out = trace.cfg.model_dump()
-    for key in ("cycle_model", "burn_duration_deg", "light_load_fuel", "light_load_fade"):
-        del left_out["engine"][key]
+    for key in (k for k in trace_keys if a[k] is None):  # the four the overlay nulls
+        del left_out["engine"][key.removeprefix("engine.")]
     assert trace.digest == VehicleConfig.model_validate(left_out).digest()
     from exms_gym.config import shipped_path
 
