@@ -75,7 +75,7 @@ def test_every_run_is_there_with_its_band_and_no_infeasible_step(results):
     "price of a final surplus (A-ECMS on the exergy objectives, ending near SOC 0.61) and, "
     "by a few hundredths of a percent, at final SOCs within 0.001 of the DP's: a bias "
     "the grids share, which their convergence does not see (on munson-slope: A-ECMS "
-    "-0.24 % on heat exergy, -0.14 % on exergy destruction, ECMS -0.04 % on fuel)",
+    "-0.14 % on heat exergy and on exergy destruction, ECMS -0.05 % on fuel)",
 )
 def test_no_online_policy_beats_the_reference_by_more_than_its_error(results):
     digest = load_vehicle_config().digest()
