@@ -32,13 +32,16 @@ needed. The whole tuning takes about 4 minutes of one core (1,200 episodes).
    40 kW load).
 
 Everything else (the candidates, the rollout) is as in :mod:`agents.policies.ecms`; the
-same inputs give the same file.
+same inputs give the same file. Each objective's result is kept under the cache as it
+ends, so that a call interrupted after it resumes at the next objective.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +50,8 @@ import numpy as np
 from agents.policies.ecms import AECMS_CONFIG, AECMS_PARAMS, AdaptiveECMS, tune_ecms
 from agents.policies.interface import PolicyError
 from agents.policies.rollout import make_env, simulate
+from exms_gym.cache import CacheDamaged, atomic_write, cache_dir, load_or_none
+from exms_gym.digest import files_digest
 from exms_gym.objectives import OBJECTIVES, check_objective
 
 __all__ = [
@@ -255,7 +260,9 @@ def tune_aecms(
     **grids: Any,
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Tune every objective (:func:`tune_objective`, ``grids`` passed on) and write the
-    config file ``out`` (default: the shipped ``configs/agents/aecms.yaml``).
+    config file ``out`` (default: the shipped ``configs/agents/aecms.yaml``). An objective
+    tuned by an earlier call on the same model, code and grids (:func:`_done_file`) is
+    read back instead of tuned again.
 
     Raises:
         InputError: no objective, or an unknown one (before any run), naming
@@ -268,6 +275,47 @@ def tune_aecms(
         names = [check_objective(o) for o in objectives]
     if not names:
         raise InputError("objectives", "no objective to tune")
-    entries = {name: tune_objective(name, progress=progress, **grids) for name in names}
+    entries = {}
+    for name in names:
+        done = _done_file(name, grids)
+        kept = load_or_none(done, partial(_read_entry, objective=name), "A-ECMS tuning of " + name,
+                            "tuning it again")  # fmt: skip
+        if kept is None:
+            kept = tune_objective(name, progress=progress, **grids)
+            atomic_write(done, partial(_write_entry, kept))
+        elif progress is not None:
+            progress(f"{name}: kept from an earlier call ({done})")
+        entries[name] = kept
     write_aecms_config(entries, out or AECMS_CONFIG)
     return entries
+
+
+def _done_file(objective: str, grids: Mapping[str, Any]) -> Path:
+    """Where one objective's finished tuning is kept, so that a rerun of an interrupted
+    :func:`tune_aecms` resumes at the next objective: under the cache, keyed by the
+    model (:func:`agents.stamps.stamp`), the A-ECMS and tuning code, the objective and
+    the grids (a mission given by file by its content)."""
+    from agents.stamps import stamp
+
+    def value(v: Any) -> Any:
+        if isinstance(v, str | Path) and Path(v).is_file():
+            return {"file": files_digest([v])}
+        if isinstance(v, Sequence) and not isinstance(v, str):
+            return [value(x) for x in v]
+        return v
+
+    here = Path(__file__).resolve().parent
+    code = files_digest([Path(__file__), *sorted((here / "policies").glob("*.py"))])
+    key = stamp(objective=objective, code=code, grids={k: value(v) for k, v in grids.items()})
+    return cache_dir() / "aecms_tuning" / f"{key}.json"
+
+
+def _write_entry(entry: Mapping[str, Any], file: Path) -> None:
+    file.write_text(json.dumps(entry, indent=1))
+
+
+def _read_entry(file: Path, objective: str) -> dict[str, dict[str, Any]]:
+    entry = json.loads(file.read_text())
+    if set(entry) != set(AECMS_PARAMS) or not all("value" in v for v in entry.values()):
+        raise CacheDamaged(f"not a tuning of {objective}")
+    return entry

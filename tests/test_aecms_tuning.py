@@ -47,7 +47,8 @@ def cycle(tmp_path_factory):
     return _short_cycle(tmp_path_factory.mktemp("cycle"))
 
 
-def test_a_small_tuning_writes_a_config_that_aecms_reads(cycle, tmp_path):
+def test_a_small_tuning_writes_a_config_that_aecms_reads(cycle, tmp_path, monkeypatch):
+    monkeypatch.setenv("EXMS_CACHE_DIR", str(tmp_path / "cache"))  # nothing kept from before
     grids = {"mission": cycle, "thermal_missions": [cycle], "kp_grid": (1.0, 5.0),
              "ki_grid": (0.0, 0.01), "kappa_grid": (10.0,), "margin_grid": (40.0,),
              "carry_grid": (1.0,)}  # fmt: skip
@@ -89,3 +90,48 @@ def test_the_tuning_command_refuses_an_unknown_objective_in_one_line(tmp_path):
     assert res.exit_code == 2, res.output
     assert "error:" in res.output and "fuell" in res.output and "Traceback" not in res.output
     assert not out.exists()
+
+
+def test_an_interrupted_tuning_resumes_at_the_next_objective(cycle, tmp_path, monkeypatch):
+    import agents.aecms_tuning as tuning
+
+    """Each objective's tuning is kept as it ends: a rerun after an interrupt tunes only
+    what is missing and reads the rest back; other grids, or a damaged file, tune again."""
+    monkeypatch.setenv("EXMS_CACHE_DIR", str(tmp_path / "cache"))
+    grids = {"mission": cycle, "thermal_missions": [cycle], "kp_grid": (1.0,),
+             "ki_grid": (0.0,), "kappa_grid": (10.0,), "margin_grid": (40.0,),
+             "carry_grid": (1.0,)}  # fmt: skip
+    real = tuning.tune_objective
+    tuned: list[str] = []
+
+    def stop_at_the_second(name, **kw):
+        if tuned:
+            raise KeyboardInterrupt
+        tuned.append(name)
+        return real(name, **kw)
+
+    monkeypatch.setattr(tuning, "tune_objective", stop_at_the_second)
+    out = tmp_path / "aecms.yaml"
+    with pytest.raises(KeyboardInterrupt):
+        tune_aecms(["fuel", "heat_exergy"], out, **grids)
+    assert not out.exists() and tuned == ["fuel"]
+
+    # the rerun tunes only the objective the interrupt stopped, and reads the other back
+    def counted(name, **kw):
+        tuned.append(name)
+        return real(name, **kw)
+
+    monkeypatch.setattr(tuning, "tune_objective", counted)
+    lines: list[str] = []
+    entries = tune_aecms(["fuel", "heat_exergy"], out, progress=lines.append, **grids)
+    assert tuned == ["fuel", "heat_exergy"]
+    assert lines[0].startswith("fuel: kept from an earlier call")
+    assert load_aecms_params("fuel", out) == {k: v["value"] for k, v in entries["fuel"].items()}
+    # other grids are another tuning; a damaged kept result is tuned again
+    tune_aecms(["fuel"], tmp_path / "b.yaml", **{**grids, "kp_grid": (2.0,)})
+    assert tuned[-1] == "fuel" and load_aecms_params("fuel", tmp_path / "b.yaml")["kp"] == 2.0
+    kept = tuning._done_file("fuel", grids)
+    assert kept.is_file()
+    kept.write_text("{")
+    tune_aecms(["fuel"], tmp_path / "c.yaml", **grids)
+    assert tuned[-1] == "fuel" and len(tuned) == 4
