@@ -48,7 +48,10 @@ def cycle(tmp_path_factory):
 
 
 def test_a_small_tuning_writes_a_config_that_aecms_reads(cycle, tmp_path, monkeypatch):
-    monkeypatch.setenv("EXMS_CACHE_DIR", str(tmp_path / "cache"))  # nothing kept from before
+    import agents.aecms_tuning as tuning
+
+    # nothing kept from an earlier run (the maps' cache stays the shared one)
+    monkeypatch.setattr(tuning, "cache_dir", lambda: tmp_path / "cache")
     grids = {"mission": cycle, "thermal_missions": [cycle], "kp_grid": (1.0, 5.0),
              "ki_grid": (0.0, 0.01), "kappa_grid": (10.0,), "margin_grid": (40.0,),
              "carry_grid": (1.0,)}  # fmt: skip
@@ -97,7 +100,7 @@ def test_an_interrupted_tuning_resumes_at_the_next_objective(cycle, tmp_path, mo
 
     """Each objective's tuning is kept as it ends: a rerun after an interrupt tunes only
     what is missing and reads the rest back; other grids, or a damaged file, tune again."""
-    monkeypatch.setenv("EXMS_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(tuning, "cache_dir", lambda: tmp_path / "cache")
     grids = {"mission": cycle, "thermal_missions": [cycle], "kp_grid": (1.0,),
              "ki_grid": (0.0,), "kappa_grid": (10.0,), "margin_grid": (40.0,),
              "carry_grid": (1.0,)}  # fmt: skip
