@@ -96,35 +96,32 @@ def test_the_tuning_command_refuses_an_unknown_objective_in_one_line(tmp_path):
 
 
 def test_an_interrupted_tuning_resumes_at_the_next_objective(cycle, tmp_path, monkeypatch):
-    import agents.aecms_tuning as tuning
-
     """Each objective's tuning is kept as it ends: a rerun after an interrupt tunes only
     what is missing and reads the rest back; other grids, or a damaged file, tune again."""
+    import agents.aecms_tuning as tuning
+
     monkeypatch.setattr(tuning, "cache_dir", lambda: tmp_path / "cache")
     grids = {"mission": cycle, "thermal_missions": [cycle], "kp_grid": (1.0,),
              "ki_grid": (0.0,), "kappa_grid": (10.0,), "margin_grid": (40.0,),
              "carry_grid": (1.0,)}  # fmt: skip
     real = tuning.tune_objective
     tuned: list[str] = []
+    interrupt = {"after": 1}  # tunings done before the interrupt; None: none
 
-    def stop_at_the_second(name, **kw):
-        if tuned:
+    def counted(name, **kw):
+        if len(tuned) == interrupt["after"]:
             raise KeyboardInterrupt
         tuned.append(name)
         return real(name, **kw)
 
-    monkeypatch.setattr(tuning, "tune_objective", stop_at_the_second)
+    monkeypatch.setattr(tuning, "tune_objective", counted)
     out = tmp_path / "aecms.yaml"
     with pytest.raises(KeyboardInterrupt):
         tune_aecms(["fuel", "heat_exergy"], out, **grids)
     assert not out.exists() and tuned == ["fuel"]
 
     # the rerun tunes only the objective the interrupt stopped, and reads the other back
-    def counted(name, **kw):
-        tuned.append(name)
-        return real(name, **kw)
-
-    monkeypatch.setattr(tuning, "tune_objective", counted)
+    interrupt["after"] = None
     lines: list[str] = []
     entries = tune_aecms(["fuel", "heat_exergy"], out, progress=lines.append, **grids)
     assert tuned == ["fuel", "heat_exergy"]
